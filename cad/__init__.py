@@ -1,0 +1,1 @@
+"""Parametric CAD of the gripper's printed parts (manifold3d only, millimetres)."""

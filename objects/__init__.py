@@ -1,0 +1,1 @@
+"""Household object library and user-mesh import (millimetres, grams)."""

@@ -1,0 +1,1 @@
+"""The `studio` subcommands, one module each; every module has `register(subparsers)`."""

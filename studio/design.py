@@ -1,0 +1,456 @@
+"""GripperDesign: the one flat, frozen design record (mm, deg, g, N, N·mm at this boundary).
+
+Every field carries its unit in its name and its bounds, step, label and panel group in its
+metadata. That metadata is the single source for validation, CLI help, the studio's sliders,
+the optimiser's bounds and the property tests' strategies. Load/save TOML and JSON with a
+schema version; unknown keys are errors, missing keys take their defaults.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import json
+import math
+import os
+import tempfile
+import tomllib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+from studio.errors import DesignError
+
+SCHEMA_VERSION = 1
+
+MECHANISMS: tuple[str, ...] = ("movable_pulley", "sequential", "coupled", "spring_tendon")
+MOTOR_RATING_SIDES: tuple[str, ...] = ("motor_shaft", "output_shaft")
+
+#: Panel groups, in the order the studio shows them.
+GROUPS: tuple[str, ...] = ("Links", "Pulleys & springs", "Motor & tendon", "Mechanism", "Sensors", "Print")
+
+
+@dataclass(frozen=True)
+class FieldSpec:
+    """Metadata of one design field: bounds, slider step, label, panel group, help text."""
+
+    name: str
+    kind: str  # "float", "int" or "choice"
+    default: Any
+    lo: float | None
+    hi: float | None
+    step: float | None
+    label: str
+    group: str
+    help: str
+    choices: tuple[str, ...] = ()
+    optimisable: bool = False
+
+    def check(self, value: Any) -> Any:
+        """Return the value coerced to the field's type, or raise DesignError naming the field."""
+        if self.kind == "choice":
+            if not isinstance(value, str) or value not in self.choices:
+                raise DesignError(
+                    f"{self.name}={value!r} is not allowed; choose one of: {', '.join(self.choices)}",
+                    self.name,
+                )
+            return value
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise DesignError(
+                f"{self.name}={value!r} is not a number; allowed: {self.lo:g} to {self.hi:g}", self.name
+            )
+        if self.kind == "int":
+            if float(value) != int(value):
+                raise DesignError(f"{self.name}={value!r} must be a whole number", self.name)
+            value = int(value)
+        else:
+            value = float(value)
+        assert self.lo is not None and self.hi is not None
+        if not math.isfinite(value) or value < self.lo or value > self.hi:
+            raise DesignError(
+                f"{self.name}={value!r} is out of range; allowed: {self.lo:g} to {self.hi:g}", self.name
+            )
+        return value
+
+    def parse(self, text: str) -> Any:
+        """Parse a CLI/TOML string for this field (used by `--set field=value`)."""
+        if self.kind == "choice":
+            return self.check(text)
+        try:
+            number = float(text)
+        except ValueError:
+            raise DesignError(
+                f"{self.name}={text!r} is not a number; allowed: {self.lo:g} to {self.hi:g}", self.name
+            ) from None
+        return self.check(number)
+
+
+def _num(
+    default: float,
+    lo: float,
+    hi: float,
+    step: float,
+    label: str,
+    group: str,
+    help: str,
+    *,
+    optimisable: bool = False,
+    kind: str = "float",
+) -> Any:
+    return field(
+        default=default,
+        metadata={
+            "spec": dict(
+                kind=kind, lo=lo, hi=hi, step=step, label=label, group=group, help=help,
+                optimisable=optimisable,
+            )
+        },
+    )
+
+
+def _choice(default: str, choices: tuple[str, ...], label: str, group: str, help: str) -> Any:
+    return field(
+        default=default,
+        metadata={
+            "spec": dict(
+                kind="choice", lo=None, hi=None, step=None, label=label, group=group, help=help,
+                choices=choices,
+            )
+        },
+    )
+
+
+@dataclass(frozen=True)
+class GripperDesign:
+    """A complete, validated gripper design. Construct, then `replace(**changes)` to edit."""
+
+    # --- links (paper Table 1; defaults are the paper's optimum) ---
+    knuckle_length_mm: float = _num(
+        34.2, 25.0, 35.0, 0.1, "Knuckle length [mm]", "Links",
+        "palm-fixed knuckle, palm face to proximal joint axis (paper Table 1: 25-35)", optimisable=True)
+    proximal_length_mm: float = _num(
+        58.4, 45.0, 75.0, 0.1, "Proximal length [mm]", "Links",
+        "proximal phalanx, joint axis to joint axis (paper Table 1: 45-75)", optimisable=True)
+    distal_length_mm: float = _num(
+        44.4, 25.0, 45.0, 0.1, "Distal length [mm]", "Links",
+        "distal phalanx, joint axis to fingertip (paper Table 1: 25-45)", optimisable=True)
+    link_width_mm: float = _num(
+        20.0, 12.0, 30.0, 0.5, "Link width [mm]", "Links", "finger width along the joint axes")
+    link_thickness_mm: float = _num(
+        18.0, 10.0, 30.0, 0.5, "Link thickness [mm]", "Links",
+        "finger thickness in the closing plane (palmar face to back face)")
+    palm_width_mm: float = _num(
+        90.0, 50.0, 140.0, 0.5, "Palm width [mm]", "Links", "distance between the two fingers' joint axes")
+    proximal_joint_limit_deg: float = _num(
+        90.0, 30.0, 120.0, 1.0, "Proximal joint limit [deg]", "Links", "flexion stop of the proximal joint")
+    distal_joint_limit_deg: float = _num(
+        90.0, 30.0, 120.0, 1.0, "Distal joint limit [deg]", "Links", "flexion stop of the distal joint")
+
+    # --- pulleys and springs ---
+    proximal_pulley_radius_mm: float = _num(
+        8.1, 3.0, 12.0, 0.1, "Proximal pulley radius [mm]", "Pulleys & springs",
+        "joint pulley at the knuckle-proximal joint (tendon moment arm)")
+    distal_pulley_radius_mm: float = _num(
+        6.0, 3.0, 12.0, 0.1, "Distal pulley radius [mm]", "Pulleys & springs",
+        "joint pulley at the proximal-distal joint; default ratio 8.1/6.0 = 1.35 (paper)")
+    proximal_spring_nmm_per_rad: float = _num(
+        20.0, 1.0, 200.0, 0.5, "Proximal spring [N·mm/rad]", "Pulleys & springs",
+        "spiral (torsion) return spring at the proximal joint")
+    distal_spring_nmm_per_rad: float = _num(
+        11.0, 1.0, 200.0, 0.5, "Distal spring [N·mm/rad]", "Pulleys & springs",
+        "spiral return spring at the distal joint; default tuned so r1²/k1 = r2²/k2")
+    proximal_spring_preload_deg: float = _num(
+        10.0, 0.0, 90.0, 1.0, "Proximal spring preload [deg]", "Pulleys & springs",
+        "pre-twist of the proximal spring at the open stop (q = 0)")
+    distal_spring_preload_deg: float = _num(
+        10.0, 0.0, 90.0, 1.0, "Distal spring preload [deg]", "Pulleys & springs",
+        "pre-twist of the distal spring at the open stop (q = 0)")
+    spool_radius_mm: float = _num(
+        5.0, 3.0, 15.0, 0.1, "Spool radius [mm]", "Pulleys & springs", "motor spool (drum) radius")
+    joint_damping_nmms_per_rad: float = _num(
+        0.1, 0.0, 10.0, 0.01, "Joint damping [N·mm·s/rad]", "Pulleys & springs",
+        "viscous damping at each joint (simulation)")
+
+    # --- motor and tendon (paper §IV gearmotor) ---
+    motor_stall_torque_nm: float = _num(
+        0.0125, 0.001, 0.5, 0.0005, "Motor stall torque [N·m]", "Motor & tendon",
+        "paper: 0.0125 N·m; which shaft it belongs to is motor_rating_side")
+    motor_rated_torque_nm: float = _num(
+        0.00569, 0.0005, 0.5, 0.0001, "Motor rated torque [N·m]", "Motor & tendon", "paper: 0.00569 N·m")
+    motor_no_load_speed_rpm: float = _num(
+        1200.0, 10.0, 30000.0, 10.0, "Motor no-load speed [rpm]", "Motor & tendon", "paper: 1200 rpm")
+    motor_gear_ratio: float = _num(
+        100.0, 1.0, 1000.0, 1.0, "Gear ratio", "Motor & tendon", "built-in gearbox (paper: 100:1)")
+    gearbox_efficiency_ratio: float = _num(
+        0.6, 0.2, 1.0, 0.01, "Gearbox efficiency", "Motor & tendon",
+        "used only when the ratings are motor-shaft figures")
+    motor_rating_side: str = _choice(
+        "motor_shaft", MOTOR_RATING_SIDES, "Ratings belong to", "Motor & tendon",
+        "motor_shaft: torque and speed are the motor's, the gearbox multiplies torque by ratio*efficiency "
+        "and divides speed (the self-consistent reading, simulation notes §6); output_shaft: the figures "
+        "are at the spool already")
+    motor_mass_g: float = _num(50.0, 5.0, 500.0, 1.0, "Motor mass [g]", "Motor & tendon", "paper: 50 g")
+    motor_stall_current_a: float = _num(
+        0.75, 0.05, 10.0, 0.01, "Motor stall current [A]", "Motor & tendon",
+        "not in the paper: typical of a 6 V micro gearmotor; current is modelled proportional to torque")
+    motor_shaft_diameter_mm: float = _num(
+        3.0, 2.0, 6.0, 0.1, "Motor shaft diameter [mm]", "Motor & tendon", "D-shaft of the gearmotor")
+    tendon_force_limit_n: float = _num(
+        40.0, 1.0, 300.0, 0.5, "Tendon force limit [N]", "Motor & tendon",
+        "current limit of the driver expressed as tendon force; the motor stalls at the lower of this and "
+        "its stall force")
+    tendon_diameter_mm: float = _num(
+        0.8, 0.3, 1.5, 0.05, "Tendon diameter [mm]", "Motor & tendon", "braided line (e.g. Dyneema)")
+    tendon_stiffness_n_per_mm: float = _num(
+        50.0, 1.0, 500.0, 1.0, "Tendon stiffness [N/mm]", "Motor & tendon",
+        "axial stiffness of the tendon between spool and pulleys (simulation)")
+
+    # --- mechanism ---
+    mechanism: str = _choice(
+        "movable_pulley", MECHANISMS, "Mechanism", "Mechanism",
+        "movable_pulley (paper eq. 9-13), sequential (one link after the other), coupled (eq. 1-4), "
+        "spring_tendon (eq. 5-8)")
+    spring_tendon_stiffness_n_per_mm: float = _num(
+        2.0, 0.1, 50.0, 0.1, "Stretchable-branch spring [N/mm]", "Mechanism",
+        "linear spring in the first tendon branch of spring_tendon (paper eq. 5)")
+    coupled_pass_radius_mm: float = _num(
+        0.0, 0.0, 6.0, 0.1, "Pass-over radius r₁² [mm]", "Mechanism",
+        "radius at which the second branch passes the proximal joint (paper eq. 4; 0 = through the axis)")
+    finger_friction_ratio: float = _num(
+        0.8, 0.1, 2.0, 0.05, "Finger friction μ", "Mechanism", "static friction coefficient of the finger surface")
+
+    # --- sensors ---
+    sensor_resolution_bits: int = _num(
+        12, 8, 16, 1, "Hall encoder resolution [bits]", "Sensors", "absolute magnetic encoder", kind="int")
+    sensor_noise_deg: float = _num(
+        0.1, 0.0, 2.0, 0.01, "Hall encoder noise [deg]", "Sensors", "standard deviation of the reading")
+    sensor_rate_hz: float = _num(200.0, 10.0, 1000.0, 10.0, "Hall sample rate [Hz]", "Sensors", "readings per s")
+    magnet_diameter_mm: float = _num(
+        4.0, 2.0, 8.0, 0.5, "Magnet diameter [mm]", "Sensors", "diametral magnet on the joint axis")
+    magnet_thickness_mm: float = _num(2.0, 1.0, 4.0, 0.5, "Magnet thickness [mm]", "Sensors", "magnet height")
+
+    # --- print ---
+    pin_diameter_mm: float = _num(3.0, 2.0, 5.0, 0.1, "Pin diameter [mm]", "Print", "steel joint pins")
+    print_clearance_mm: float = _num(
+        0.25, 0.05, 0.6, 0.05, "Print clearance [mm]", "Print", "radial clearance on bores that turn")
+    min_wall_mm: float = _num(1.2, 0.8, 3.0, 0.1, "Minimum wall [mm]", "Print", "thinnest printed wall")
+    pla_density_g_per_cm3: float = _num(1.24, 1.0, 1.5, 0.01, "PLA density [g/cm³]", "Print", "filament density")
+    infill_ratio: float = _num(0.3, 0.05, 1.0, 0.05, "Infill", "Print", "infill fraction inside the shells")
+    shell_thickness_mm: float = _num(1.2, 0.4, 3.0, 0.1, "Shell thickness [mm]", "Print", "perimeters + skins")
+    bed_x_mm: float = _num(220.0, 100.0, 500.0, 5.0, "Bed X [mm]", "Print", "printer bed size")
+    bed_y_mm: float = _num(220.0, 100.0, 500.0, 5.0, "Bed Y [mm]", "Print", "printer bed size")
+    bed_z_mm: float = _num(250.0, 100.0, 500.0, 5.0, "Bed Z [mm]", "Print", "printer build height")
+
+    def __post_init__(self) -> None:
+        for spec in FIELD_SPECS.values() if FIELD_SPECS else _build_specs():
+            value = spec.check(getattr(self, spec.name))
+            object.__setattr__(self, spec.name, value)
+        _check_cross_field_rules(self)
+
+    def replace(self, **changes: Any) -> GripperDesign:
+        """Return a new, re-validated design; unknown names get a 'did you mean'."""
+        for name in changes:
+            field_spec(name)
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {spec.name: getattr(self, spec.name) for spec in FIELD_SPECS.values()}
+
+    def values(self, names: Iterable[str]) -> tuple[Any, ...]:
+        """The values of the named fields (cache keys for the parts a field touches)."""
+        return tuple(getattr(self, n) for n in names)
+
+    # --- derived quantities used across the pipeline, SI-free (mm, rad) ---
+    @property
+    def pulley_ratio(self) -> float:
+        """r_proximal / r_distal: dq2/dq1 when both pulley branches take equal travel (paper: 1.35)."""
+        return self.proximal_pulley_radius_mm / self.distal_pulley_radius_mm
+
+    @property
+    def joint_limits_rad(self) -> tuple[float, float]:
+        return (math.radians(self.proximal_joint_limit_deg), math.radians(self.distal_joint_limit_deg))
+
+
+def _build_specs() -> list[FieldSpec]:
+    specs: list[FieldSpec] = []
+    for f in dataclasses.fields(GripperDesign):
+        meta = dict(f.metadata["spec"])
+        specs.append(FieldSpec(name=f.name, default=f.default, **meta))
+    return specs
+
+
+FIELD_SPECS: dict[str, FieldSpec] = {}
+FIELD_SPECS.update({s.name: s for s in _build_specs()})
+
+
+def field_spec(name: str) -> FieldSpec:
+    """The spec of a field, or a DesignError with a 'did you mean' and the list of fields."""
+    try:
+        return FIELD_SPECS[name]
+    except KeyError:
+        close = difflib.get_close_matches(name, FIELD_SPECS, n=3)
+        hint = f" Did you mean {', '.join(close)}?" if close else ""
+        raise DesignError(
+            f"unknown design field {name!r}.{hint} Fields: {', '.join(FIELD_SPECS)}", name
+        ) from None
+
+
+def optimisable_fields() -> list[FieldSpec]:
+    """The link-length coordinates of the paper's optimisation (Table 1 bounds)."""
+    return [s for s in FIELD_SPECS.values() if s.optimisable]
+
+
+def _check_cross_field_rules(d: GripperDesign) -> None:
+    bore_r = d.pin_diameter_mm / 2 + d.print_clearance_mm
+    for joint in ("proximal", "distal"):
+        r = getattr(d, f"{joint}_pulley_radius_mm")
+        name = f"{joint}_pulley_radius_mm"
+        groove_bottom = r - d.tendon_diameter_mm
+        need = bore_r + d.min_wall_mm
+        if groove_bottom < need:
+            raise DesignError(
+                f"{name}={r:g} is too small: its tendon groove bottom ({groove_bottom:.2f} mm) must leave "
+                f"min_wall_mm={d.min_wall_mm:g} around the pin bore (radius {bore_r:.2f} mm); allowed: "
+                f">= {need + d.tendon_diameter_mm:.2f} mm with this pin, clearance, wall and tendon",
+                name,
+            )
+        outer = r + d.tendon_diameter_mm / 2
+        if outer > d.link_thickness_mm / 2:
+            raise DesignError(
+                f"{name}={r:g} does not fit in link_thickness_mm={d.link_thickness_mm:g}: pulley plus tendon "
+                f"({outer:.2f} mm) must stay inside half the thickness ({d.link_thickness_mm / 2:.2f} mm); "
+                f"allowed: <= {d.link_thickness_mm / 2 - d.tendon_diameter_mm / 2:.2f} mm",
+                name,
+            )
+    magnet_need = d.magnet_diameter_mm + 2 * d.min_wall_mm
+    if magnet_need > d.link_thickness_mm - 2 * d.min_wall_mm:
+        raise DesignError(
+            f"magnet_diameter_mm={d.magnet_diameter_mm:g} leaves no wall in link_thickness_mm="
+            f"{d.link_thickness_mm:g}; allowed: <= {d.link_thickness_mm - 4 * d.min_wall_mm:.2f} mm",
+            "magnet_diameter_mm",
+        )
+    tongue = d.link_width_mm - 2 * (2 * d.min_wall_mm + d.print_clearance_mm)
+    if tongue < max(4.0, d.magnet_thickness_mm + 2 * d.min_wall_mm):
+        raise DesignError(
+            f"link_width_mm={d.link_width_mm:g} leaves a {tongue:.2f} mm tongue between the fork cheeks "
+            f"(2 x {2 * d.min_wall_mm:g} mm walls and clearance); allowed: a tongue of at least "
+            f"{max(4.0, d.magnet_thickness_mm + 2 * d.min_wall_mm):.2f} mm",
+            "link_width_mm",
+        )
+    gap = d.palm_width_mm - d.link_thickness_mm
+    if gap < 20.0:
+        raise DesignError(
+            f"palm_width_mm={d.palm_width_mm:g} leaves {gap:.1f} mm between the open fingers of "
+            f"link_thickness_mm={d.link_thickness_mm:g}; allowed: palm_width_mm >= "
+            f"{d.link_thickness_mm + 20.0:g}",
+            "palm_width_mm",
+        )
+    shaft_need = d.motor_shaft_diameter_mm / 2 + d.min_wall_mm + d.tendon_diameter_mm
+    if d.spool_radius_mm < shaft_need:
+        raise DesignError(
+            f"spool_radius_mm={d.spool_radius_mm:g} is too small for motor_shaft_diameter_mm="
+            f"{d.motor_shaft_diameter_mm:g} with a wall and a tendon groove; allowed: >= {shaft_need:.2f}",
+            "spool_radius_mm",
+        )
+    if d.motor_rated_torque_nm > d.motor_stall_torque_nm:
+        raise DesignError(
+            f"motor_rated_torque_nm={d.motor_rated_torque_nm:g} exceeds motor_stall_torque_nm="
+            f"{d.motor_stall_torque_nm:g}; allowed: rated <= stall",
+            "motor_rated_torque_nm",
+        )
+    if d.coupled_pass_radius_mm >= d.proximal_pulley_radius_mm:
+        raise DesignError(
+            f"coupled_pass_radius_mm={d.coupled_pass_radius_mm:g} must be below proximal_pulley_radius_mm="
+            f"{d.proximal_pulley_radius_mm:g} (paper eq. 4: r1¹ - r1² > 0 or the distal never closes)",
+            "coupled_pass_radius_mm",
+        )
+
+
+# ---------------------------------------------------------------- files
+
+
+def design_from_mapping(data: Mapping[str, Any], *, source: str = "design") -> GripperDesign:
+    """Build a design from a flat mapping (file contents); unknown keys and bad versions are errors."""
+    data = dict(data)
+    version = data.pop("schema_version", SCHEMA_VERSION)
+    if version != SCHEMA_VERSION:
+        raise DesignError(
+            f"{source}: schema_version={version!r} is not supported; allowed: {SCHEMA_VERSION}",
+            "schema_version",
+        )
+    for key in data:
+        try:
+            field_spec(key)
+        except DesignError as exc:
+            raise DesignError(f"{source}: {exc}", key) from None
+    return GripperDesign(**data)
+
+
+def load_design(path: str | os.PathLike[str]) -> GripperDesign:
+    """Load a design from a .toml or .json file."""
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise DesignError(f"cannot read design file {str(p)!r}: {exc.strerror}") from None
+    try:
+        if p.suffix.lower() == ".json":
+            data = json.loads(raw.decode("utf-8"))
+        elif p.suffix.lower() == ".toml":
+            data = tomllib.loads(raw.decode("utf-8"))
+        else:
+            raise DesignError(f"design file {str(p)!r}: unknown format {p.suffix!r}; allowed: .toml, .json")
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise DesignError(f"design file {str(p)!r} is not valid {p.suffix[1:].upper()}: {exc}") from None
+    if not isinstance(data, dict):
+        raise DesignError(f"design file {str(p)!r} must hold a table of fields, not {type(data).__name__}")
+    return design_from_mapping(data, source=str(p))
+
+
+def design_to_text(design: GripperDesign, fmt: str = "toml") -> str:
+    data = {"schema_version": SCHEMA_VERSION, **design.to_dict()}
+    if fmt == "json":
+        return json.dumps(data, indent=2) + "\n"
+    if fmt == "toml":
+        return tomli_w.dumps(data)
+    raise DesignError(f"design format {fmt!r} is not supported; allowed: toml, json")
+
+
+def write_atomic(path: str | os.PathLike[str], content: bytes | str) -> Path:
+    """Write a file so that a reader sees either the old or the whole new content, never a part."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    data = content.encode("utf-8") if isinstance(content, str) else content
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, p)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return p
+
+
+def save_design(design: GripperDesign, path: str | os.PathLike[str]) -> Path:
+    """Save as TOML or JSON (by suffix), atomically."""
+    p = Path(path)
+    fmt = p.suffix.lower().lstrip(".")
+    return write_atomic(p, design_to_text(design, fmt))
+
+
+def apply_overrides(design: GripperDesign, assignments: Iterable[str]) -> GripperDesign:
+    """Apply CLI `field=value` strings; errors name the field, the value and what is allowed."""
+    changes: dict[str, Any] = {}
+    for item in assignments:
+        if "=" not in item:
+            raise DesignError(f"--set {item!r}: expected field=value, e.g. proximal_length_mm=60")
+        name, _, text = item.partition("=")
+        spec = field_spec(name.strip())
+        changes[spec.name] = spec.parse(text.strip())
+    return design.replace(**changes)

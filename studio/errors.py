@@ -1,0 +1,35 @@
+"""The project's exception hierarchy: one root, every error names what was wrong and what is allowed."""
+
+from __future__ import annotations
+
+
+class StudioError(Exception):
+    """Root of every error the studio raises on purpose (the CLI turns these into exit code 2)."""
+
+
+class DesignError(StudioError, ValueError):
+    """A design value or file is invalid: names the field, the value and what is allowed."""
+
+    def __init__(self, message: str, field: str | None = None) -> None:
+        super().__init__(message)
+        self.field = field
+
+
+class GeometryError(StudioError):
+    """A part could not be built into a valid solid (names the part)."""
+
+
+class ObjectError(StudioError):
+    """An object name is unknown or a user mesh could not be imported (names the file or object)."""
+
+
+class SimulationError(StudioError):
+    """A physics trial diverged or could not be set up (names the step and the quantity)."""
+
+
+class GraspError(StudioError):
+    """A grasp could not be planned or evaluated."""
+
+
+class JobCancelled(StudioError):
+    """A long job was cancelled by its caller."""
