@@ -341,11 +341,11 @@ def _check_cross_field_rules(d: GripperDesign) -> None:
             "link_width_mm",
         )
     gap = d.palm_width_mm - d.link_thickness_mm
-    if gap < 20.0:
+    if gap < 25.0:
         raise DesignError(
             f"palm_width_mm={d.palm_width_mm:g} leaves {gap:.1f} mm between the open fingers of "
             f"link_thickness_mm={d.link_thickness_mm:g}; allowed: palm_width_mm >= "
-            f"{d.link_thickness_mm + 20.0:g}",
+            f"{d.link_thickness_mm + 25.0:g}",
             "palm_width_mm",
         )
     shaft_need = d.motor_shaft_diameter_mm / 2 + d.min_wall_mm + d.tendon_diameter_mm

@@ -31,5 +31,8 @@ class GraspError(StudioError):
     """A grasp could not be planned or evaluated."""
 
 
-class JobCancelled(StudioError):
+class JobCancelledError(StudioError):
     """A long job was cancelled by its caller."""
+
+
+JobCancelled = JobCancelledError

@@ -219,10 +219,10 @@ class FingerMechanism:
             free_moving = (~fixed) & (q < qmax - 1e-12)
             stalled = bool(fixed.all() or not free_moving.any())
             return ClosingState(u, (float(q[0]), float(q[1])), f_top if not fixed.all() else math.inf,
-                                tuple(bool(x) for x in q >= qmax - 1e-12), stalled)
+                                _flags(q >= qmax - 1e-12), stalled)
         if u <= travel(0.0):
             q = angles(0.0)
-            return ClosingState(u, (float(q[0]), float(q[1])), 0.0, tuple(bool(x) for x in q >= qmax), False)
+            return ClosingState(u, (float(q[0]), float(q[1])), 0.0, _flags(q >= qmax), False)
         lo = 0.0
         for hi in bps[1:]:
             t_lo, t_hi = travel(lo), travel(hi)
@@ -230,7 +230,7 @@ class FingerMechanism:
                 f = lo if t_hi - t_lo < 1e-15 else lo + (u - t_lo) * (hi - lo) / (t_hi - t_lo)
                 q = angles(f)
                 return ClosingState(u, (float(q[0]), float(q[1])), float(f),
-                                    tuple(bool(x) for x in q >= qmax - 1e-12), False)
+                                    _flags(q >= qmax - 1e-12), False)
             lo = hi
         raise AssertionError("unreachable: travel beyond the last breakpoint was handled above")
 
@@ -252,7 +252,7 @@ class FingerMechanism:
         f2 = tau_spring[1] / self.r2_mm
         f1 = max((tau_spring[0] - self.r12_mm * f2) / self.r1_mm, 0.0)
         return ClosingState(u, (float(q[0]), float(q[1])), float(f1 + f2),
-                            tuple(bool(x) for x in q >= qmax - 1e-12), stalled)
+                            _flags(q >= qmax - 1e-12), stalled)
 
     def _close_spring_tendon(self, u: float, blocked, q_blocked) -> ClosingState:
         r1, r2, r12, ks = self.r1_mm, self.r2_mm, self.r12_mm, self.spring_tendon_n_per_mm
@@ -281,7 +281,7 @@ class FingerMechanism:
         f2 = k2 * (q2 + p2) / r2
         f1 = ks * max(u - r1 * q1, 0.0)
         return ClosingState(u, (float(q1), float(q2)), float(f1 + f2),
-                            (q1 >= qmax1 - 1e-12, q2 >= qmax2 - 1e-12), stalled)
+                            (bool(q1 >= qmax1 - 1e-12), bool(q2 >= qmax2 - 1e-12)), stalled)
 
     def _spring_tendon_q1_free(self, u: float, q2_fixed: float | None) -> float:
         r1, r2, r12, ks = self.r1_mm, self.r2_mm, self.r12_mm, self.spring_tendon_n_per_mm
@@ -291,6 +291,10 @@ class FingerMechanism:
         num = r1 * ks * u + r12 * k2 * (u / r2 + p2) / r2 - k1 * p1
         den = r1 * r1 * ks + k1 + r12 * r12 * k2 / (r2 * r2)
         return float(min(max(num / den, 0.0), self.q_max_rad[0]))
+
+
+def _flags(mask: np.ndarray) -> tuple[bool, bool]:
+    return (bool(mask[0]), bool(mask[1]))
 
 
 def _knot_position(u: float, kt: float, s: np.ndarray, kb: np.ndarray) -> float:

@@ -202,6 +202,7 @@ def _close_one_finger(mech: FingerMechanism, geom: FingerGeometry, pts: np.ndarr
                 if blocked[i] or not h_in[i][0].any():
                     continue
                 sel = h_in[i][0]
+                assert pts is not None and normals is not None
                 p = pts[sel].mean(axis=0)
                 nrm = normals[sel].sum(axis=0)
                 nrm = nrm / (np.linalg.norm(nrm) + 1e-12)
@@ -325,7 +326,14 @@ def circle_outline(radius_mm: float, centre_mm: tuple[float, float], sides: int 
 
 #: The reference object of `design show`'s ejection verdict: an empty 500 mL PET bottle lying
 #: across the fingers (Ø65 mm), pressed 2 mm off the palm face — the paper's hard case.
-REFERENCE_OBJECT = {"name": "empty PET bottle (Ø65 mm)", "radius_mm": 32.5, "palm_gap_mm": 2.0}
+@dataclass(frozen=True)
+class ReferenceCylinder:
+    name: str
+    radius_mm: float
+    palm_gap_mm: float
+
+
+REFERENCE_OBJECT = ReferenceCylinder("empty PET bottle (Ø65 mm)", 32.5, 2.0)
 
 
 @dataclass(frozen=True)
@@ -342,23 +350,23 @@ class EjectionVerdict:
 def ejection_verdict(design: GripperDesign, mechanism: str | None = None) -> EjectionVerdict:
     """Close on the reference bottle, then apply the Birglen-Gosselin check at stall force."""
     ref = REFERENCE_OBJECT
-    outline = circle_outline(ref["radius_mm"], (0.0, ref["radius_mm"] + ref["palm_gap_mm"]))
+    outline = circle_outline(ref.radius_mm, (0.0, ref.radius_mm + ref.palm_gap_mm))
     result = close_against_outline(design, outline, mechanism=mechanism)
     mech = FingerMechanism.from_design(design, mechanism)
     name = mech.name
     touched = sorted({c.link for c in result.contacts if c.finger == 0})
     labels = tuple(f"finger {c.finger} {c.link}" for c in result.contacts)
     if result.initial_overlap:
-        return EjectionVerdict(ref["name"], name, "no grasp", "the object does not fit between the open fingers",
+        return EjectionVerdict(ref.name, name, "no grasp", "the object does not fit between the open fingers",
                                labels, None, None)
     if not touched:
-        return EjectionVerdict(ref["name"], name, "no grasp", "no link reaches the object", labels, None, None)
+        return EjectionVerdict(ref.name, name, "no grasp", "no link reaches the object", labels, None, None)
     if touched == ["distal"]:
-        return EjectionVerdict(ref["name"], name, "weak (distal only)",
+        return EjectionVerdict(ref.name, name, "weak (distal only)",
                                "only the distal links touch: a fingertip grasp (paper Fig. 10, right)",
                                labels, None, None)
     if touched == ["proximal"]:
-        return EjectionVerdict(ref["name"], name, "unbalanced (proximal only)",
+        return EjectionVerdict(ref.name, name, "unbalanced (proximal only)",
                                "only the proximal links touch: the contact forces push the object out "
                                "(paper Fig. 1)", labels, None, None)
     f_max = MotorModel.from_design(design).max_force_n
@@ -368,5 +376,5 @@ def ejection_verdict(design: GripperDesign, mechanism: str | None = None) -> Eje
     check = predict_ejection(net, max(c["proximal"].distance_along_link_mm, 1e-3),
                              max(c["distal"].distance_along_link_mm, 1e-3), design.proximal_length_mm, q[1])
     verdict = "ejection risk" if check.ejects else "stable"
-    return EjectionVerdict(ref["name"], name, verdict, check.reason, labels,
+    return EjectionVerdict(ref.name, name, verdict, check.reason, labels,
                            check.proximal_force_n, check.distal_force_n)
