@@ -1,0 +1,227 @@
+"""Wrench-space grasp quality (paper eq. 14-17; Miller & Allen / GraspIt!): mm, object frame, unit forces.
+
+Point contacts with friction: each contact's friction cone is an 8-sided pyramid of half-angle
+atan(μ) with unit normal force; the edge wrench is w = (f, λ·(d × f)) with d the lever arm from
+the torque origin (the object's centre of mass) and λ = 1 / max_radius (GraspIt!'s
+`maxRadius`, the largest centre-to-vertex distance), so torques are dimensionless like the forces.
+The grasp wrench space (GWS) is the convex hull of all edge wrenches (qhull 'QJ', which agrees
+with the default options to 1e-9 and is 2.5x faster, notes/simulation.md §4).
+
+Reported per grasp: the hull volume, the epsilon (Ferrari-Canny L1) radius, force closure and a
+reason. Conventions, stated once:
+
+* Force closure means the origin lies strictly inside the hull: every facet offset b of
+  a·w + b <= 0 (unit a) satisfies max(b) < -FORCE_CLOSURE_TOL.
+* epsilon = -max(b), the radius of the largest origin-centred ball in the hull, when force-closed;
+  0.0 otherwise (GraspIt! reports -1; 0 keeps sums and means meaningful).
+* A degenerate contact set (no, one or two distinct contacts, coincident contacts, μ = 0, or any
+  set whose wrenches span fewer than 6 dimensions) has volume 0, epsilon 0, no force closure and
+  a reason; qhull is never called for it, so there is neither joggle noise nor an exception.
+* Q over a pool (paper eq. 17) sums the volumes of force-closed grasps only: the paper says the
+  volume measures quality "subject to the origin of the wrench space lying within the hull", so
+  a grasp that is not force-closed contributes 0 (see `pool_quality`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+#: Friction-pyramid sides (paper: m = 8; GraspIt! PointContact).
+NUM_FRICTION_EDGES = 8
+#: Origin strictly inside the hull: max facet offset below -FORCE_CLOSURE_TOL (notes §4: with this
+#: tolerance the 'QJ' and default-option force-closure verdicts agree on all 760 test grasps).
+FORCE_CLOSURE_TOL = 1e-9
+#: Singular values of the centred wrench matrix below this fraction of the largest count as zero.
+RANK_TOL_RATIO = 1e-7
+#: A hull volume below this is joggle noise of a flat set, reported as 0.
+MIN_VOLUME = 1e-12
+#: Contacts closer than this (mm, and normals within this angle's cosine) are the same contact.
+COINCIDENT_MM = 1e-6
+QHULL_OPTIONS = "QJ"
+
+
+@dataclass(frozen=True)
+class GraspQuality:
+    """Quality of one contact set: GWS volume, epsilon radius, force closure and why."""
+
+    volume: float
+    epsilon: float
+    force_closure: bool
+    reason: str
+    num_contacts: int
+    rank: int
+
+
+@dataclass(frozen=True, eq=False)
+class GraspQualities:
+    """Qualities of many contact sets as arrays (G,), plus one reason string per grasp."""
+
+    volume: np.ndarray
+    epsilon: np.ndarray
+    force_closure: np.ndarray
+    rank: np.ndarray
+    num_contacts: np.ndarray
+    reasons: tuple[str, ...]
+
+    def __len__(self) -> int:
+        return len(self.volume)
+
+    def __getitem__(self, i: int) -> GraspQuality:
+        return GraspQuality(float(self.volume[i]), float(self.epsilon[i]), bool(self.force_closure[i]),
+                            self.reasons[i], int(self.num_contacts[i]), int(self.rank[i]))
+
+
+def tangent_basis(points_mm: np.ndarray, normals: np.ndarray, center_mm: np.ndarray) -> tuple[np.ndarray,
+                                                                                             np.ndarray]:
+    """Two unit tangents (N, 3) per contact, orthogonal to the normal and to each other.
+
+    The first tangent follows the contact's lever arm (p - c) projected on the tangent plane, so
+    the pyramid turns with the grasp and the metric is invariant to a rigid motion of the whole
+    grasp; where the lever arm is (nearly) along the normal, the world axis least aligned with
+    the normal is projected instead.
+    """
+    n = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    lever = points_mm - center_mm
+    proj = lever - np.sum(lever * n, axis=-1, keepdims=True) * n
+    proj_len = np.linalg.norm(proj, axis=-1)
+    lever_len = np.linalg.norm(lever, axis=-1)
+    axes = np.eye(3)[np.argmin(np.abs(n), axis=-1)]
+    fallback = axes - np.sum(axes * n, axis=-1, keepdims=True) * n
+    use_lever = proj_len > 1e-6 * np.maximum(lever_len, 1.0)
+    t1 = np.where(use_lever[..., None], proj, fallback)
+    t1 = t1 / np.linalg.norm(t1, axis=-1, keepdims=True)
+    t2 = np.cross(n, t1)
+    return t1, t2
+
+
+def contact_wrenches(points_mm: np.ndarray, normals: np.ndarray, mu: float, center_mm: np.ndarray,
+                     max_radius_mm: float, num_edges: int = NUM_FRICTION_EDGES) -> np.ndarray:
+    """Edge wrenches (num_edges·N, 6) of N point contacts with friction (paper eq. 14-15).
+
+    Args:
+        points_mm: contact points (N, 3) in the object frame.
+        normals: inward contact normals (N, 3), the direction of the force the finger applies to
+            the object; they need not be unit length.
+        mu: static friction coefficient (half-angle of the cone is atan(mu)).
+        center_mm: torque origin (3,), the object's centre of mass.
+        max_radius_mm: the object's largest centre-to-vertex distance; torques are divided by it.
+        num_edges: sides of the friction pyramid.
+
+    Returns:
+        Rows (f, τ) ordered contact by contact, edge j at angle 2πj/num_edges.
+    """
+    p = np.asarray(points_mm, dtype=float).reshape(-1, 3)
+    nrm = np.asarray(normals, dtype=float).reshape(-1, 3)
+    if len(p) != len(nrm):
+        raise ValueError(f"{len(p)} contact points but {len(nrm)} normals")
+    if max_radius_mm <= 0:
+        raise ValueError(f"max_radius_mm must be positive, got {max_radius_mm}")
+    c = np.asarray(center_mm, dtype=float).reshape(3)
+    n = nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
+    t1, t2 = tangent_basis(p, n, c)
+    theta = 2 * np.pi * np.arange(num_edges) / num_edges
+    f = (n[:, None, :] + mu * (np.cos(theta)[None, :, None] * t1[:, None, :]
+                               + np.sin(theta)[None, :, None] * t2[:, None, :]))
+    tau = np.cross((p - c)[:, None, :], f) / max_radius_mm
+    return np.concatenate([f, tau], axis=2).reshape(-1, 6)
+
+
+def _distinct_contacts(points: np.ndarray, normals: np.ndarray) -> int:
+    if len(points) == 0:
+        return 0
+    n = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    key = np.concatenate([np.round(points / COINCIDENT_MM), np.round(n / 1e-9)], axis=1)
+    return len(np.unique(key, axis=0))
+
+
+def _degenerate(num_distinct: int, num_given: int, mu: float, rank: int) -> str:
+    if num_distinct == 1:
+        return ("one point contact" if num_given == 1 else f"{num_given} coincident contacts (one distinct)") + \
+            ": its friction cone spans at most 3 of the 6 wrench dimensions"
+    if mu <= 0:
+        return (f"frictionless contacts (mu = 0): one wrench each, {num_distinct} distinct contacts span "
+                f"only {rank} of 6 dimensions: volume 0")
+    if num_distinct == 2:
+        prefix = "two point contacts" if num_given == 2 else f"{num_given} contacts at two distinct places"
+        return prefix + (" span at most 5 of the 6 wrench dimensions (no resistance to torque about the "
+                         "line through them): volume 0")
+    return f"the contact wrenches span only {rank} of 6 dimensions: volume 0"
+
+
+def evaluate_grasp(points_mm: np.ndarray, normals: np.ndarray, mu: float, center_mm: np.ndarray,
+                   max_radius_mm: float, *, num_edges: int = NUM_FRICTION_EDGES) -> GraspQuality:
+    """Volume, epsilon and force closure of one contact set (conventions in the module docstring).
+
+    Never raises for a geometric degeneracy: those come back as volume 0 with a reason.
+    """
+    p = np.asarray(points_mm, dtype=float).reshape(-1, 3)
+    n = np.asarray(normals, dtype=float).reshape(-1, 3)
+    given = len(p)
+    if given == 0:
+        return GraspQuality(0.0, 0.0, False, "no contacts", 0, 0)
+    distinct = _distinct_contacts(p, n)
+    # without friction every edge of a pyramid is the normal itself: one wrench per contact
+    w = contact_wrenches(p, n, max(mu, 0.0), center_mm, max_radius_mm, num_edges if mu > 0 else 1)
+    rank = _rank(w)
+    if distinct < 2 or rank < 6:
+        return GraspQuality(0.0, 0.0, False, _degenerate(distinct, given, mu, rank), given, rank)
+    try:
+        hull = ConvexHull(w, qhull_options=QHULL_OPTIONS)
+    except QhullError as exc:  # pragma: no cover - the rank check should make this unreachable
+        return GraspQuality(0.0, 0.0, False, f"qhull failed: {str(exc).splitlines()[0]}", given, rank)
+    volume = float(hull.volume)
+    if volume < MIN_VOLUME:
+        return GraspQuality(0.0, 0.0, False, f"flat hull (volume {volume:.1e} is joggle noise)", given, rank)
+    max_offset = float(hull.equations[:, -1].max())
+    if max_offset < -FORCE_CLOSURE_TOL:
+        return GraspQuality(volume, -max_offset, True, "force closure", given, rank)
+    return GraspQuality(volume, 0.0, False, "not force closure: the origin is not strictly inside the hull",
+                        given, rank)
+
+
+def _rank(w: np.ndarray) -> int:
+    if len(w) < 2:
+        return 0
+    s = np.linalg.svd(w - w.mean(axis=0), compute_uv=False)
+    if s[0] <= 0:
+        return 0
+    return int((s > RANK_TOL_RATIO * s[0]).sum())
+
+
+def evaluate_grasps(contact_sets: Sequence[tuple[np.ndarray, np.ndarray]], mu: float | np.ndarray,
+                    centers_mm: np.ndarray, max_radii_mm: float | np.ndarray, *,
+                    num_edges: int = NUM_FRICTION_EDGES) -> GraspQualities:
+    """`evaluate_grasp` over many contact sets; mu, centres (3,)|(G, 3) and radii broadcast per grasp."""
+    g = len(contact_sets)
+    mus = np.broadcast_to(np.asarray(mu, dtype=float), (g,))
+    cs = np.broadcast_to(np.asarray(centers_mm, dtype=float), (g, 3))
+    rs = np.broadcast_to(np.asarray(max_radii_mm, dtype=float), (g,))
+    vol = np.zeros(g)
+    eps = np.zeros(g)
+    fc = np.zeros(g, dtype=bool)
+    rank = np.zeros(g, dtype=np.int64)
+    num = np.zeros(g, dtype=np.int64)
+    reasons = []
+    for i, (pts, nrm) in enumerate(contact_sets):
+        q = evaluate_grasp(pts, nrm, float(mus[i]), cs[i], float(rs[i]), num_edges=num_edges)
+        vol[i], eps[i], fc[i], rank[i], num[i] = q.volume, q.epsilon, q.force_closure, q.rank, q.num_contacts
+        reasons.append(q.reason)
+    return GraspQualities(vol, eps, fc, rank, num, tuple(reasons))
+
+
+def evaluate_padded(points_mm: np.ndarray, normals: np.ndarray, counts: np.ndarray, mu: float | np.ndarray,
+                    centers_mm: np.ndarray, max_radii_mm: float | np.ndarray, *,
+                    num_edges: int = NUM_FRICTION_EDGES) -> GraspQualities:
+    """`evaluate_grasps` on padded arrays: points and normals (G, C, 3), counts (G,) valid rows each."""
+    sets = [(points_mm[i, : int(k)], normals[i, : int(k)]) for i, k in enumerate(np.asarray(counts))]
+    return evaluate_grasps(sets, mu, centers_mm, max_radii_mm, num_edges=num_edges)
+
+
+def pool_quality(volume: np.ndarray, force_closure: np.ndarray) -> float:
+    """Paper eq. 17, Q = Σ v_j, counting only force-closed grasps (module docstring)."""
+    v = np.asarray(volume, dtype=float)
+    return float(np.sum(np.where(np.asarray(force_closure, dtype=bool), v, 0.0)))
