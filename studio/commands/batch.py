@@ -1,0 +1,83 @@
+"""`studio batch SWEEP.toml --out DIR`: evaluate a sweep of designs into one results table.
+
+Also home of the options every batch-style command shares: `--workers N | --scheduler ADDRESS`
+(`add_runner_options`, `runner_from_args`) and the stderr progress bar (`progress_bar`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+
+from studio.batch import load_sweep, run_sweep
+from studio.cli import add_json_option, emit
+from studio.engine import Runner, make_runner
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "batch", help="evaluate a sweep of designs (export, derived, grasp quality, trials) into a table",
+        description="Evaluate every design of a sweep file into DIR/results.csv and DIR/results.json. "
+        "A rerun into the same DIR skips designs already finished. See studio.batch for the file format.",
+    )
+    p.add_argument("sweep", metavar="SWEEP.toml", help="sweep file")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created; reused on resume)")
+    add_runner_options(p)
+    add_json_option(p)
+    p.set_defaults(handler=_batch)
+
+
+def add_runner_options(parser: argparse.ArgumentParser) -> None:
+    """--workers N | --scheduler ADDRESS (mutually exclusive)."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--workers", type=int, metavar="N", default=None,
+                       help="local worker processes (0 or 1: in this process; default: one per CPU)")
+    group.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                       help="run on an existing Dask cluster, e.g. tcp://127.0.0.1:8786 (needs the 'dask' extra)")
+
+
+def runner_from_args(args: argparse.Namespace) -> Runner:
+    return make_runner(workers=args.workers, scheduler=args.scheduler)
+
+
+@contextmanager
+def progress_bar(label: str, enabled: bool = True) -> Iterator[Callable[..., None]]:
+    """A rich progress bar on stderr; yields `update(done, total, **fields)`."""
+    if not enabled:
+        yield lambda done, total, **fields: None
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    console = Console(file=sys.stderr)
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  TextColumn("{task.fields[info]}"), console=console, transient=False) as bar:
+        task = bar.add_task(label, total=None, info="")
+
+        def update(done: int, total: int, **fields: object) -> None:
+            info = "  ".join(f"{k} {v}" for k, v in fields.items())
+            bar.update(task, completed=done, total=total, info=info)
+
+        yield update
+
+
+def _batch(args: argparse.Namespace) -> int:
+    sweep = load_sweep(args.sweep)
+    with runner_from_args(args) as runner, progress_bar(f"sweep ({runner.description})",
+                                                        enabled=not args.json) as update:
+        result = run_sweep(sweep, args.out, runner, progress=update)
+    data = {**result.to_dict(), "rows": list(result.rows)}
+    human = (
+        f"{result.num_designs} designs: {result.num_computed} computed, {result.num_skipped} already done, "
+        f"{result.num_errors} refused or failed, in {result.seconds:.1f} s\n"
+        f"table: {result.csv_path}\n       {result.json_path}"
+    )
+    errors = [r for r in result.rows if r["error"]]
+    if errors:
+        human += "\nerrors:\n" + "\n".join(f"  {r['design_id']}: {r['error']}" for r in errors[:10])
+        if len(errors) > 10:
+            human += f"\n  … and {len(errors) - 10} more (see the table)"
+    emit(args, data, human)
+    return 0
