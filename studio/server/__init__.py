@@ -1,0 +1,1 @@
+"""The browser studio (viser): the only package that imports viser."""

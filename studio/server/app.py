@@ -1,0 +1,92 @@
+"""StudioApp: the viser server of `studio serve`; one StudioTab (with its own Session) per client."""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import viser
+
+from studio.design import GripperDesign
+from studio.server.tab import SETTLE_S, StudioTab, TabConfig
+from studio.session import DesignStore
+
+STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
+
+
+class StudioApp:
+    """The studio server: shared grid and camera, a client-scoped studio per browser tab.
+
+    Args:
+        host: interface to bind; loopback by default.
+        port: TCP port; 0 picks a free one. viser moves to the next free port if it is taken,
+            so read `port` afterwards.
+        designs_dir: where designs autosave and are saved by name (None: the user's data folder).
+        design: a design every new tab starts from (written as the autosave, so it is also what a
+            reload brings back); None restores the last autosave.
+        settle_s: quiet time after a slider's last value before the print-resolution rebuild.
+        verbose: viser's connection log.
+    """
+
+    def __init__(self, *, host: str = "127.0.0.1", port: int = 8080, designs_dir: str | Path | None = None,
+                 design: GripperDesign | None = None, settle_s: float = SETTLE_S,
+                 verbose: bool = False) -> None:
+        self.store = DesignStore(designs_dir)
+        if design is not None:
+            self.store.autosave(design)
+        self.config = TabConfig(store=self.store, settle_s=settle_s)
+        self.server = viser.ViserServer(host=host, port=port, label="Gripper Studio", verbose=verbose)
+        self.server.gui.configure_theme(show_share_button=False, control_width="large", dark_mode=False,
+                                        brand_color=(235, 140, 60))
+        self.server.scene.set_up_direction("+z")
+        self.server.initial_camera.position = (0.16, -0.30, 0.16)
+        self.server.initial_camera.look_at = (0.0, 0.0, 0.07)
+        self.server.scene.add_grid("/grid", width=0.4, height=0.4, cell_size=0.01, position=(0.0, 0.0, -0.0125))
+        self.tabs: dict[int, StudioTab] = {}
+        self._tabs_lock = threading.Lock()
+        self.server.on_client_connect(self._connect)
+        self.server.on_client_disconnect(self._disconnect)
+
+    @property
+    def host(self) -> str:
+        return self.server.get_host()
+
+    @property
+    def port(self) -> int:
+        return self.server.get_port()
+
+    @property
+    def url(self) -> str:
+        host = self.host
+        shown = "127.0.0.1" if host in ("0.0.0.0", "") else host
+        return f"http://{shown}:{self.port}/"
+
+    def _connect(self, client: viser.ClientHandle) -> None:
+        tab = StudioTab(self.server, client, self.config)
+        with self._tabs_lock:
+            self.tabs[client.client_id] = tab
+
+    def _disconnect(self, client: viser.ClientHandle) -> None:
+        with self._tabs_lock:
+            tab = self.tabs.pop(client.client_id, None)
+        if tab is not None:
+            tab.close()
+
+    def wait_for_tabs(self, count: int = 1, timeout: float = 30.0) -> list[StudioTab]:
+        """Block until `count` tabs are connected and built (tests and the benchmark)."""
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout:
+            with self._tabs_lock:
+                tabs = list(self.tabs.values())
+            if len(tabs) >= count:
+                return tabs
+            time.sleep(0.02)
+        raise TimeoutError(f"{count} tab(s) did not connect within {timeout} s")
+
+    def stop(self) -> None:
+        with self._tabs_lock:
+            tabs, self.tabs = list(self.tabs.values()), {}
+        for tab in tabs:
+            tab.close()
+        self.server.stop()

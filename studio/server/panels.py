@@ -1,0 +1,69 @@
+"""Design panels generated from the field metadata (FIELD_SPECS, GROUPS): one input per field."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import viser
+
+from studio.design import FIELD_SPECS, GROUPS, FieldSpec, GripperDesign
+
+#: Called with (field name, handle). Viser runs callbacks concurrently and unordered, so the callee
+#: must read `handle.value` itself, under its own lock: a value passed along could be stale.
+FieldCallback = Callable[[str, Any], None]
+
+
+def add_field_input(gui: viser.GuiApi, spec: FieldSpec, value: Any) -> Any:
+    """A slider for a number field, a dropdown for a choice field; the help text is the hover hint."""
+    if spec.kind == "choice":
+        return gui.add_dropdown(spec.label, spec.choices, initial_value=value, hint=spec.help)
+    assert spec.lo is not None and spec.hi is not None and spec.step is not None
+    if spec.kind == "int":
+        return gui.add_slider(spec.label, min=int(spec.lo), max=int(spec.hi), step=int(spec.step),
+                              initial_value=int(value), hint=spec.help)
+    return gui.add_slider(spec.label, min=spec.lo, max=spec.hi, step=spec.step, initial_value=float(value),
+                          hint=spec.help)
+
+
+def build_design_panels(gui: viser.GuiApi, design: GripperDesign, on_change: FieldCallback,
+                        *, expand: tuple[str, ...] = ("Links",)) -> dict[str, Any]:
+    """One folder per panel group (in GROUPS order), one input per field, wired to `on_change`.
+
+    Args:
+        gui: the tab's GUI API (client-scoped, so tabs stay independent).
+        design: the values to start from.
+        on_change: called with (field name, handle) on every change, from a viser thread.
+        expand: groups whose folders start open.
+
+    Returns:
+        field name -> handle.
+    """
+    handles: dict[str, Any] = {}
+    for group in GROUPS:
+        specs = [s for s in FIELD_SPECS.values() if s.group == group]
+        if not specs:
+            continue
+        with gui.add_folder(group, expand_by_default=group in expand):
+            for spec in specs:
+                h = add_field_input(gui, spec, getattr(design, spec.name))
+                h.on_update(_forward(spec.name, h, on_change))
+                handles[spec.name] = h
+    return handles
+
+
+def _forward(name: str, handle: Any, on_change: FieldCallback) -> Callable[[Any], None]:
+    def cb(_event: Any) -> None:
+        on_change(name, handle)
+
+    return cb
+
+
+def sync_panels(handles: dict[str, Any], design: GripperDesign,
+                names: tuple[str, ...] | None = None) -> None:
+    """Show the design's values in the inputs (after an undo, a load or a refused change)."""
+    for name in names if names is not None else tuple(handles):
+        h = handles[name]
+        value = getattr(design, name)
+        if h.value != value:
+            h.value = value

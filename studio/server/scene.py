@@ -1,0 +1,104 @@
+"""The 3-D view of one tab: part meshes posed per instance, the object, replay bodies (mm -> m here)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import trimesh
+import viser
+import viser.transforms as vtf
+
+#: The view is in metres; the design, CAD and Session are in mm. The one conversion.
+MM_TO_M = 1e-3
+
+PART_COLORS: dict[str, tuple[int, int, int]] = {
+    "palm": (120, 130, 145),
+    "knuckle": (90, 150, 200),
+    "proximal": (235, 140, 60),
+    "distal": (245, 185, 70),
+    "carriage": (120, 190, 120),
+    "spool": (170, 120, 200),
+}
+OBJECT_COLOR = (80, 170, 190)
+DEFAULT_COLOR = (180, 180, 180)
+
+
+def pose_to_viser(T_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(wxyz, position in m) of a 4x4 transform in mm."""
+    T = np.asarray(T_mm, dtype=float)
+    wxyz = vtf.SO3.from_matrix(T[:3, :3]).wxyz
+    return np.asarray(wxyz), T[:3, 3] * MM_TO_M
+
+
+def part_color(part: str) -> tuple[int, int, int]:
+    for key, color in PART_COLORS.items():
+        if key in part:
+            return color
+    return DEFAULT_COLOR
+
+
+class MeshGroup:
+    """Mesh nodes under one scene root, one per instance, each showing a named mesh.
+
+    Geometry updates assign `vertices`/`faces` in place when the shapes match and replace the node
+    otherwise; pose updates set `position`/`wxyz`. Callers wrap a frame in the client's atomic().
+    """
+
+    def __init__(self, scene: viser.SceneApi, root: str) -> None:
+        self.scene = scene
+        self.root = root
+        self.nodes: dict[str, viser.MeshHandle] = {}
+        self._mesh_of: dict[str, int] = {}
+        self.mesh_updates = 0
+
+    def set_meshes(self, meshes: Mapping[str, trimesh.Trimesh], instances: Mapping[str, str],
+                   colors: Mapping[str, tuple[int, int, int]] | None = None) -> None:
+        """Show `meshes[instances[name]]` at every instance node (mm in, m out)."""
+        for name in list(self.nodes):
+            if name not in instances:
+                self.nodes.pop(name).remove()
+                self._mesh_of.pop(name, None)
+        cache: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        for inst, part in instances.items():
+            mesh = meshes[part]
+            if self._mesh_of.get(inst) == id(mesh) and inst in self.nodes:
+                continue
+            if part not in cache:
+                cache[part] = (np.asarray(mesh.vertices, dtype=np.float32) * np.float32(MM_TO_M),
+                               np.asarray(mesh.faces, dtype=np.uint32))
+            v, f = cache[part]
+            node = self.nodes.get(inst)
+            color = (colors or {}).get(inst) or part_color(part)
+            if node is not None and node.vertices.shape == v.shape and node.faces.shape == f.shape:
+                node.vertices = v
+                node.faces = f
+            else:
+                kwargs: dict[str, Any] = {}
+                if node is not None:
+                    kwargs = {"wxyz": node.wxyz, "position": node.position, "visible": node.visible}
+                    node.remove()
+                self.nodes[inst] = self.scene.add_mesh_simple(
+                    f"{self.root}/{inst}", v, f, color=color, flat_shading=True, **kwargs)
+            self._mesh_of[inst] = id(mesh)
+            self.mesh_updates += 1
+
+    def set_poses(self, poses_mm: Mapping[str, np.ndarray]) -> None:
+        for inst, T in poses_mm.items():
+            node = self.nodes.get(inst)
+            if node is None:
+                continue
+            wxyz, pos = pose_to_viser(T)
+            node.wxyz = wxyz
+            node.position = pos
+
+    def set_visible(self, visible: bool) -> None:
+        for node in self.nodes.values():
+            node.visible = visible
+
+    def clear(self) -> None:
+        for node in self.nodes.values():
+            node.remove()
+        self.nodes.clear()
+        self._mesh_of.clear()

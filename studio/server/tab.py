@@ -1,0 +1,281 @@
+"""StudioTab: one browser tab's GUI and 3-D view, wired to its own Session through one worker.
+
+Thin by rule: every callback turns a GUI event into a Session call queued on the tab's worker;
+the results are shown (meshes, poses, Markdown, notifications, downloads). Nothing is computed
+here. GUI and scene are client-scoped, so tabs never see each other's changes.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import viser
+
+from studio.errors import DesignError, JobCancelled, StudioError
+from studio.server.panels import build_design_panels, sync_panels
+from studio.server.scene import MeshGroup
+from studio.server.worker import SessionWorker
+from studio.session import Change, DesignStore, Session
+
+#: While a slider moves, meshes rebuild at draft resolution; once no value arrived for this long,
+#: they rebuild at print resolution (viser 1.1.1 sliders have no release event).
+SETTLE_S = 0.3
+
+NoteColor = Literal["blue", "green", "red", "yellow", "gray"]
+
+
+@dataclass
+class TabConfig:
+    """Settings shared by every tab of one server."""
+
+    store: DesignStore
+    settle_s: float = SETTLE_S
+    max_upload_bytes: int = 25 * 1024 * 1024
+
+
+@dataclass
+class TabStats:
+    """Counters the tests and the benchmark read (server-side, per tab)."""
+
+    draft_rebuilds: int = 0
+    print_rebuilds: int = 0
+    edits_applied: int = 0
+    edits_refused: int = 0
+    #: (event received, mesh update queued) perf_counter pairs of the last edits.
+    latencies: list[tuple[float, float]] = field(default_factory=list)
+
+
+class StudioTab:
+    """The studio for one connected client.
+
+    Args:
+        server: the app's ViserServer (shared scene: grid and lights).
+        client: this tab's handle; every GUI element and scene node of the tab hangs off it.
+        config: the designs folder and timing settings.
+    """
+
+    def __init__(self, server: viser.ViserServer, client: viser.ClientHandle, config: TabConfig) -> None:
+        self.server = server
+        self.client = client
+        self.config = config
+        self.stats = TabStats()
+        self.session = Session(store=config.store, autosave=False)
+        self.worker = SessionWorker(f"studio-tab-{client.client_id}", self._on_job_error)
+        self._lock = threading.Lock()
+        self._pending: dict[str, Any] = {}
+        self._pending_since: float | None = None
+        self._settle_timer: threading.Timer | None = None
+        self._closed = False
+        self.view = MeshGroup(client.scene, "/gripper")
+        self._build_gui()
+        for notice in self.session.notices:
+            self.notify("Design not restored", notice, color="yellow")
+        self.worker.submit("rebuild", lambda: self._rebuild("print"))
+        self.worker.submit("readout", self._update_readout)
+
+    # ------------------------------------------------------------ GUI
+
+    def _build_gui(self) -> None:
+        gui = self.client.gui
+        tabs = gui.add_tab_group()
+        with tabs.add_tab("Design", viser.Icon.ADJUSTMENTS):
+            self.readout = gui.add_markdown("*computing the readout…*")
+            self.preview = gui.add_slider("Closing preview", min=0.0, max=1.0, step=0.01, initial_value=0.0,
+                                          hint="close the fingers with the quasi-static closing law "
+                                          "(no physics): 0 = open, 1 = end of the free closing")
+            self.preview.on_update(lambda _e: self._submit("preview", self._show_preview))
+            undo_redo = gui.add_button_group("History", ("Undo", "Redo", "Reset"))
+            undo_redo.on_click(lambda e: self._submit("history", lambda: self._history(e.target.value)))
+            self.fields = build_design_panels(gui, self.session.design, self._on_field)
+        with tabs.add_tab("Files", viser.Icon.DOWNLOAD):
+            self._build_files(gui)
+
+    def _build_files(self, gui: viser.GuiApi) -> None:
+        with gui.add_folder("Download"):
+            for label, job in (
+                ("Download STL (zip)", lambda: ("gripper_stl.zip", self.session.export_stl_zip())),
+                ("Download design (TOML)", lambda: ("gripper_design.toml", self.session.export_design())),
+            ):
+                b = gui.add_button(label, icon=viser.Icon.DOWNLOAD)
+                b.on_click(self._download_handler(label, job))
+        with gui.add_folder("Save and load"):
+            self.save_name = gui.add_text("Design name", initial_value="my gripper")
+            save = gui.add_button("Save design", icon=viser.Icon.DEVICE_FLOPPY)
+            save.on_click(lambda _e: self._submit("save", self._save_named))
+            names = self.session.saved_names()
+            self.saved: Any = gui.add_dropdown("Saved designs", tuple(names) or ("(none)",),
+                                          initial_value=names[0] if names else "(none)")
+            load = gui.add_button("Load design", icon=viser.Icon.FOLDER_OPEN)
+            load.on_click(lambda _e: self._submit("load", self._load_named))
+            up = gui.add_upload_button("Open design file", icon=viser.Icon.UPLOAD, mime_type=".toml,.json")
+            up.on_upload(lambda _e: self._submit("open", lambda: self._open_design_file(up.value)))
+
+    # ------------------------------------------------------------ events (viser threads)
+
+    def _submit(self, key: str, fn: Callable[[], None]) -> None:
+        if not self._closed:
+            self.worker.submit(key, fn)
+
+    def _on_field(self, name: str, handle: Any) -> None:
+        with self._lock:  # read under the lock: the last reader sees the latest value
+            self._pending[name] = handle.value
+            if self._pending_since is None:
+                self._pending_since = time.perf_counter()
+        self.worker.discard("settle")
+        self._submit("edit", self._apply_pending)
+        self._arm_settle()
+
+    def _arm_settle(self) -> None:
+        with self._lock:
+            if self._settle_timer is not None:
+                self._settle_timer.cancel()
+            if self._closed:
+                return
+            t = threading.Timer(self.config.settle_s, lambda: self._submit("settle", self._settle))
+            t.daemon = True
+            self._settle_timer = t
+            t.start()
+
+    # ------------------------------------------------------------ jobs (worker thread)
+
+    def _apply_pending(self) -> None:
+        with self._lock:
+            changes, self._pending = self._pending, {}
+            since, self._pending_since = self._pending_since, None
+        if not changes:
+            return
+        key = next(iter(changes)) if len(changes) == 1 else None
+        try:
+            change = self.session.apply(changes, merge_key=key)
+        except DesignError as exc:
+            self.stats.edits_refused += 1
+            sync_panels(self.fields, self.session.design, tuple(changes))
+            self.notify("Change refused", str(exc), color="red")
+            return
+        if not change.fields:
+            return
+        self.stats.edits_applied += 1
+        self._rebuild("draft")
+        if since is not None:
+            self.stats.latencies.append((since, time.perf_counter()))
+            del self.stats.latencies[:-500]
+
+    def _rebuild(self, resolution: str) -> None:
+        parts = self.session.parts(resolution)
+        poses = self.session.preview_poses(self.preview.value)
+        with self.client.atomic():
+            self.view.set_meshes(parts, self.session.instances)
+            self.view.set_poses(poses)
+        self.client.flush()
+        if resolution == "draft":
+            self.stats.draft_rebuilds += 1
+        else:
+            self.stats.print_rebuilds += 1
+
+    def _settle(self) -> None:
+        if self.worker.is_busy("edit"):
+            self._arm_settle()
+            return
+        self._rebuild("print")
+        self._update_readout()
+        self.session.autosave_now()
+
+    def _show_preview(self) -> None:
+        poses = self.session.preview_poses(self.preview.value)
+        with self.client.atomic():
+            self.view.set_poses(poses)
+
+    def _update_readout(self) -> None:
+        self.readout.content = self.session.readout_text()
+
+    def _after_design_change(self, change: Change | None, what: str) -> None:
+        if change is None:
+            self.notify(what, "nothing to do", color="gray")
+            return
+        sync_panels(self.fields, self.session.design)
+        self._rebuild("print")
+        self._update_readout()
+        self.session.autosave_now()
+
+    def _history(self, action: str) -> None:
+        if action == "Undo":
+            self._after_design_change(self.session.undo(), "Undo")
+        elif action == "Redo":
+            self._after_design_change(self.session.redo(), "Redo")
+        else:
+            self._after_design_change(self.session.reset(), "Reset")
+
+    def _save_named(self) -> None:
+        path = self.session.save_as(self.save_name.value)
+        self._refresh_saved(select=path.stem)
+        self.notify("Design saved", f"saved as {path.stem!r} in {path.parent}", color="green")
+
+    def _refresh_saved(self, select: str | None = None) -> None:
+        names = self.session.saved_names()
+        self.saved.options = tuple(names) or ("(none)",)
+        if select is not None and select in names:
+            self.saved.value = select
+
+    def _load_named(self) -> None:
+        self._refresh_saved()
+        name = self.saved.value
+        if name == "(none)":
+            raise StudioError("no design has been saved yet; save one under a name first")
+        self._after_design_change(self.session.load_named(name), "Load")
+        self.notify("Design loaded", f"loaded {name!r}", color="green")
+
+    def _open_design_file(self, upload: viser.UploadedFile) -> None:
+        if len(upload.content) > 1024 * 1024:
+            raise StudioError(f"{upload.name}: a design file over 1 MB is not a design file")
+        fmt = "json" if Path(upload.name).suffix.lower() == ".json" else "toml"
+        change = self.session.load_design_text(upload.content.decode("utf-8", errors="replace"), fmt)
+        self._after_design_change(change, "Open")
+        self.notify("Design opened", upload.name, color="green")
+
+    def _download_handler(self, label: str, make: Callable[[], tuple[str, bytes]]) -> Callable[[Any], None]:
+        def on_click(_event: Any) -> None:
+            def job() -> None:
+                name, content = make()
+                self.client.send_file_download(name, content, save_immediately=True)
+
+            self._submit(f"download:{label}", job)
+
+        return on_click
+
+    # ------------------------------------------------------------ feedback
+
+    def notify(self, title: str, body: str, *, color: NoteColor = "blue") -> None:
+        """A notification in this tab only; closes by itself."""
+        if self._closed:
+            return
+        try:
+            self.client.add_notification(title, body, auto_close_seconds=8.0, color=color)
+        except Exception:  # the tab may have gone away mid-job
+            traceback.print_exc()
+
+    def _on_job_error(self, key: str, exc: BaseException) -> None:
+        if isinstance(exc, JobCancelled):
+            self.notify("Cancelled", str(exc), color="gray")
+        elif isinstance(exc, StudioError):
+            self.notify("Could not do that", str(exc), color="red")
+        else:
+            traceback.print_exception(exc)
+            self.notify(f"Internal error in {key.split(':')[0]}", f"{type(exc).__name__}: {exc}", color="red")
+
+    def close(self) -> None:
+        """Stop the worker and timers (the tab's client handle is already gone)."""
+        with self._lock:
+            self._closed = True
+            if self._settle_timer is not None:
+                self._settle_timer.cancel()
+        self.worker.close()
+        try:
+            self.session.autosave_now()
+        except StudioError:
+            traceback.print_exc()

@@ -1,0 +1,227 @@
+"""The studio server (a real ViserServer): driven by assigning handle values and by a websocket client."""
+
+from __future__ import annotations
+
+import io
+import subprocess
+import sys
+import time
+import urllib.request
+import zipfile
+
+import numpy as np
+import pytest
+import trimesh
+from viser_client import HeadlessClient
+
+from studio.design import GripperDesign
+from studio.server.app import StudioApp
+from studio.server.tab import StudioTab
+
+SLIDER = "Proximal length [mm]"
+
+
+@pytest.fixture()
+def app(tmp_path):
+    a = StudioApp(port=0, designs_dir=tmp_path / "designs", settle_s=0.15)
+    yield a
+    a.stop()
+
+
+@pytest.fixture()
+def client(app):
+    c = HeadlessClient(app.port)
+    yield c
+    c.close()
+
+
+def _tab(app: StudioApp, index: int = 0, count: int = 1) -> StudioTab:
+    tab = sorted(app.wait_for_tabs(count), key=lambda t: t.client.client_id)[index]
+    tab.worker.wait_idle()
+    return tab
+
+
+def _settled(tab: StudioTab) -> None:
+    time.sleep(tab.config.settle_s + 0.1)
+    tab.worker.wait_idle()
+
+
+def _vertex_updates(c: HeadlessClient, node: str) -> list[np.ndarray]:
+    out = []
+    for m in c.snapshot():
+        if m["type"] == "MeshMessage" and m["name"] == node:
+            out.append(np.asarray(m["props"]["vertices"]).reshape(-1, 3))
+        if m["type"] == "SceneNodeUpdateMessage" and m["name"] == node and "vertices" in m["updates"]:
+            out.append(np.asarray(m["updates"]["vertices"]).reshape(-1, 3))
+    return out
+
+
+def test_assigning_a_slider_value_changes_the_session_and_the_mesh_node(app, client):
+    tab = _tab(app)
+    node = tab.view.nodes["finger_0/proximal"]
+    before = np.ptp(node.vertices[:, 2])
+    tab.fields["proximal_length_mm"].value = 70.0
+    tab.worker.wait_idle()
+    assert tab.session.design.proximal_length_mm == 70.0
+    assert np.ptp(node.vertices[:, 2]) == pytest.approx(before + (70.0 - 58.4) / 1000, abs=1e-4)
+
+
+def test_a_slider_moved_by_the_client_sends_the_new_mesh_at_once(app, client):
+    tab = _tab(app)
+    n0 = len(_vertex_updates(client, "/gripper/finger_1/proximal"))
+    client.set_value(SLIDER, 72.0)
+    client.wait_for(lambda: len(_vertex_updates(client, "/gripper/finger_1/proximal")) > n0)
+    v = _vertex_updates(client, "/gripper/finger_1/proximal")[-1]
+    assert np.ptp(v[:, 2]) * 1000 == pytest.approx(72.0, abs=0.1)
+    assert tab.stats.draft_rebuilds >= 1
+
+
+def test_once_the_slider_settles_the_parts_rebuild_at_print_resolution_and_autosave(app, client):
+    tab = _tab(app)
+    prints = tab.stats.print_rebuilds
+    client.set_value(SLIDER, 66.0)
+    _settled(tab)
+    assert tab.stats.print_rebuilds == prints + 1
+    assert app.store.load_autosave().proximal_length_mm == 66.0
+
+
+def test_a_fast_drag_coalesces_and_ends_on_the_last_value(app, client):
+    tab = _tab(app)
+    values = np.round(np.linspace(46.0, 74.0, 40), 1)
+    for v in values:
+        client.set_value(SLIDER, float(v))
+    client.wait_for(lambda: tab.session.design.proximal_length_mm == values[-1])
+    _settled(tab)
+    assert tab.stats.edits_applied <= len(values)
+    assert tab.session.design.proximal_length_mm == values[-1]
+    tab.session.undo()
+    assert tab.session.design.proximal_length_mm == GripperDesign().proximal_length_mm
+
+
+def test_a_refused_value_shows_a_notification_and_resets_the_slider(app, client):
+    tab = _tab(app)
+    client.set_value("Palm width [mm]", 30.0)  # leaves < 20 mm between the open fingers
+    client.wait_for(lambda: client.find("NotificationShowMessage"))
+    note = client.find("NotificationShowMessage")[-1]["props"]
+    assert note["title"] == "Change refused" and "palm_width_mm" in note["body"]
+    tab.worker.wait_idle()
+    assert tab.session.design.palm_width_mm == GripperDesign().palm_width_mm
+    assert tab.fields["palm_width_mm"].value == GripperDesign().palm_width_mm
+
+
+def test_the_preview_slider_turns_the_distal_links(app, client):
+    tab = _tab(app)
+    tab.preview.value = 1.0
+    tab.worker.wait_idle()
+    wxyz = tab.view.nodes["finger_0/distal"].wxyz
+    angle = 2 * np.degrees(np.arccos(min(1.0, abs(float(wxyz[0])))))
+    assert angle == pytest.approx(np.degrees(tab.session.closing().final_q_rad[0].sum()), abs=0.5)
+
+
+def test_the_stl_download_arrives_as_a_zip_of_watertight_parts(app, client):
+    _tab(app)
+    client.click("Download STL (zip)")
+    files = client.wait_for(client.downloads)
+    with zipfile.ZipFile(io.BytesIO(files["gripper_stl.zip"])) as zf:
+        assert "proximal.stl" in zf.namelist()
+        for name in zf.namelist():
+            assert trimesh.load(io.BytesIO(zf.read(name)), file_type="stl").is_watertight
+
+
+def test_the_design_download_is_the_current_design(app, client):
+    tab = _tab(app)
+    client.set_value(SLIDER, 61.0)
+    client.wait_for(lambda: tab.session.design.proximal_length_mm == 61.0)
+    client.click("Download design (TOML)")
+    text = client.wait_for(client.downloads)["gripper_design.toml"].decode()
+    assert "proximal_length_mm = 61.0" in text
+
+
+def test_two_tabs_keep_independent_designs_and_views(app, client):
+    other = HeadlessClient(app.port)
+    try:
+        a, b = _tab(app, 0, 2), _tab(app, 1, 2)
+        client.set_value(SLIDER, 74.0)
+        client.wait_for(lambda: a.session.design.proximal_length_mm == 74.0)
+        b.worker.wait_idle()
+        assert b.session.design.proximal_length_mm == GripperDesign().proximal_length_mm
+        assert not [m for m in other.snapshot()
+                    if m["type"] == "SceneNodeUpdateMessage" and "vertices" in m["updates"]]
+        assert other.gui(SLIDER)["value"] == GripperDesign().proximal_length_mm
+    finally:
+        other.close()
+
+
+def test_a_new_tab_opens_the_last_autosaved_design(app, client):
+    tab = _tab(app)
+    client.set_value(SLIDER, 52.0)
+    _settled(tab)
+    later = HeadlessClient(app.port)
+    try:
+        assert later.gui(SLIDER)["value"] == 52.0
+    finally:
+        later.close()
+
+
+def test_a_design_saved_by_name_loads_back_from_the_files_tab(app, client):
+    tab = _tab(app)
+    client.set_value(SLIDER, 68.0)
+    client.set_value("Design name", "wide grip")
+    client.wait_for(lambda: tab.save_name.value == "wide grip")
+    client.click("Save design")
+    client.wait_for(lambda: "wide grip" in tab.session.saved_names())
+    client.set_value("History", "Undo")
+    client.wait_for(lambda: tab.session.design.proximal_length_mm == 58.4)
+    client.click("Load design")
+    client.wait_for(lambda: tab.session.design.proximal_length_mm == 68.0)
+    tab.worker.wait_idle()
+    assert tab.fields["proximal_length_mm"].value == 68.0
+
+
+def test_undo_puts_the_previous_value_back_in_the_panel(app, client):
+    tab = _tab(app)
+    client.set_value("Distal length [mm]", 30.0)
+    client.wait_for(lambda: tab.session.design.distal_length_mm == 30.0)
+    client.set_value("History", "Undo")
+    client.wait_for(lambda: tab.fields["distal_length_mm"].value == 44.4)
+    tab.worker.wait_idle()
+    assert tab.session.design.distal_length_mm == 44.4
+
+
+def test_an_uploaded_design_file_replaces_the_design(app, client):
+    tab = _tab(app)
+    text = GripperDesign(distal_length_mm=27.0).replace()
+    from studio.design import design_to_text
+
+    client.upload("Open design file", "mine.toml", design_to_text(text).encode())
+    client.wait_for(lambda: tab.session.design.distal_length_mm == 27.0)
+
+
+def test_an_error_inside_a_job_becomes_a_notification_and_the_tab_keeps_working(app, client):
+    tab = _tab(app)
+
+    def broken() -> None:
+        raise RuntimeError("boom")
+
+    tab.worker.submit("broken", broken)
+    client.wait_for(lambda: [m for m in client.find("NotificationShowMessage") if "boom" in m["props"]["body"]])
+    client.set_value(SLIDER, 63.0)
+    client.wait_for(lambda: tab.session.design.proximal_length_mm == 63.0)
+
+
+def test_studio_serve_prints_a_loopback_url_that_serves_the_offline_client(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-m", "studio.cli", "serve", "--port", "0", "--designs-dir",
+                             str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = ""
+        while not line.startswith("Gripper Studio:"):
+            line = proc.stdout.readline()
+            assert line, proc.stderr.read()
+        url = line.split()[2]
+        assert url.startswith("http://127.0.0.1:")
+        with urllib.request.urlopen(url, timeout=10) as r:
+            page = r.read()
+        assert r.status == 200 and b"<html" in page.lower()
+    finally:
+        proc.terminate()
+        proc.wait(10)

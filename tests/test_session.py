@@ -1,0 +1,196 @@
+"""Session: the headless studio API (no viser): edits, history, saving, preview, geometry, exports."""
+
+from __future__ import annotations
+
+import io
+import zipfile
+
+import numpy as np
+import pytest
+import trimesh
+
+from studio.design import GripperDesign, design_from_mapping
+from studio.errors import DesignError, StudioError
+from studio.session import AUTOSAVE_NAME, DesignStore, Session
+
+
+@pytest.fixture()
+def store(tmp_path):
+    return DesignStore(tmp_path / "designs")
+
+
+@pytest.fixture()
+def session(store):
+    return Session(store=store)
+
+
+def test_a_refused_change_names_the_field_and_keeps_the_previous_design(session):
+    session.set_field("proximal_length_mm", 60.0)
+    with pytest.raises(DesignError) as err:
+        session.set_field("proximal_length_mm", 500.0)
+    assert err.value.field == "proximal_length_mm"
+    assert "45" in str(err.value) and "75" in str(err.value)
+    assert session.design.proximal_length_mm == 60.0
+
+
+def test_a_change_that_breaks_a_cross_field_rule_is_refused_whole(session):
+    with pytest.raises(DesignError) as err:
+        session.apply(palm_width_mm=30.0, link_width_mm=25.0)
+    assert err.value.field == "palm_width_mm"
+    assert session.design == GripperDesign()
+
+
+def test_an_unknown_field_is_refused_with_a_did_you_mean(session):
+    with pytest.raises(DesignError, match="proximal_length_mm"):
+        session.set_field("proximal_lenght_mm", 60.0)
+
+
+def test_undo_and_redo_walk_the_history_and_a_new_edit_clears_redo(session):
+    session.set_field("proximal_length_mm", 60.0)
+    session.set_field("distal_length_mm", 30.0)
+    change = session.undo()
+    assert change is not None and change.fields == ("distal_length_mm",)
+    assert session.design.distal_length_mm == GripperDesign().distal_length_mm
+    session.redo()
+    assert session.design.distal_length_mm == 30.0
+    session.undo()
+    session.set_field("knuckle_length_mm", 30.0)
+    assert not session.can_redo
+    assert session.redo() is None
+
+
+def test_edits_with_the_same_merge_key_make_one_undo_step(session):
+    for v in (50.0, 55.0, 60.0, 65.0):
+        session.set_field("proximal_length_mm", v, merge_key="proximal_length_mm")
+    session.undo()
+    assert session.design.proximal_length_mm == GripperDesign().proximal_length_mm
+    assert not session.can_undo
+
+
+def test_a_change_to_the_same_value_is_not_an_undo_step(session):
+    change = session.set_field("proximal_length_mm", GripperDesign().proximal_length_mm)
+    assert change.fields == ()
+    assert not session.can_undo
+
+
+def test_autosave_brings_the_last_design_back_in_a_new_session(store):
+    Session(store=store).set_field("distal_length_mm", 33.0)
+    assert Session(store=store).design.distal_length_mm == 33.0
+
+
+def test_without_autosave_the_design_is_written_only_when_asked(store):
+    s = Session(store=store, autosave=False)
+    s.set_field("distal_length_mm", 33.0)
+    assert Session(store=store).design == GripperDesign()
+    assert s.autosave_now()
+    assert not s.autosave_now()
+    assert Session(store=store).design.distal_length_mm == 33.0
+
+
+def test_the_default_designs_folder_follows_the_environment_variable(tmp_path, monkeypatch):
+    monkeypatch.setenv("GRIPPER_STUDIO_DESIGNS_DIR", str(tmp_path / "elsewhere"))
+    Session().set_field("knuckle_length_mm", 30.0)
+    assert (tmp_path / "elsewhere" / f"{AUTOSAVE_NAME}.toml").exists()
+
+
+def test_a_corrupt_autosave_leaves_the_default_design_and_a_notice(store):
+    store.directory.mkdir(parents=True)
+    (store.directory / f"{AUTOSAVE_NAME}.toml").write_text("proximal_length_mm = 'long'\n")
+    s = Session(store=store)
+    assert s.design == GripperDesign()
+    assert s.notices and "proximal_length_mm" in s.notices[0]
+
+
+def test_designs_saved_by_name_load_back_and_the_autosave_is_not_listed(session):
+    session.set_field("proximal_length_mm", 70.0)
+    session.save_as("long fingers")
+    session.reset()
+    assert session.saved_names() == ["long fingers"]
+    session.load_named("long fingers")
+    assert session.design.proximal_length_mm == 70.0
+
+
+def test_loading_an_unknown_name_lists_the_saved_designs(session):
+    session.save_as("alpha")
+    with pytest.raises(DesignError, match="alpha"):
+        session.load_named("beta")
+
+
+@pytest.mark.parametrize("bad", ["", "../escape", "a/b", ".hidden", "x" * 65])
+def test_design_names_that_could_escape_the_folder_are_refused(session, bad):
+    with pytest.raises(DesignError, match="not allowed"):
+        session.save_as(bad)
+
+
+def test_a_design_file_loads_from_text_and_bad_text_is_refused(session):
+    text = session.export_design().decode().replace("58.4", "62.0")
+    session.load_design_text(text)
+    assert session.design.proximal_length_mm == 62.0
+    with pytest.raises(DesignError, match="not valid TOML"):
+        session.load_design_text("proximal_length_mm = = 3")
+    assert session.design.proximal_length_mm == 62.0
+
+
+def test_the_design_export_round_trips(session):
+    import tomllib
+
+    session.set_field("mechanism", "coupled")
+    data = tomllib.loads(session.export_design().decode())
+    assert design_from_mapping(data) == session.design
+
+
+def test_preview_at_zero_is_open_and_at_one_is_the_end_of_the_free_closing(session):
+    q0, carriage0, _ = session.preview_state(0.0)
+    q1, carriage1, spool1 = session.preview_state(1.0)
+    assert np.allclose(q0, 0.0) and np.allclose(carriage0, 0.0)
+    assert np.allclose(q1, session.closing().final_q_rad)
+    assert carriage1[0] > 0 and spool1[0] == pytest.approx(carriage1[0] / session.design.spool_radius_mm)
+
+
+def test_preview_closes_both_links_together_under_the_movable_pulley(session):
+    q, _, _ = session.preview_state(0.3)
+    assert q[0, 0] > 0 and q[0, 1] > 0
+    assert np.allclose(q[0], q[1])
+
+
+def test_a_preview_fraction_out_of_range_is_refused(session):
+    with pytest.raises(StudioError, match="0 to 1"):
+        session.preview_poses(1.5)
+
+
+def test_preview_poses_cover_every_instance(session):
+    poses = session.preview_poses(0.5)
+    assert set(poses) == set(session.instances)
+    for T in poses.values():
+        assert T.shape == (4, 4) and np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3))
+
+
+def test_parts_are_cached_per_design_and_resolution(session):
+    a = session.parts("draft")
+    assert session.parts("draft") is a
+    session.set_field("proximal_length_mm", 60.0)
+    assert session.parts("draft") is not a
+    with pytest.raises(StudioError, match="draft, print"):
+        session.parts("fine")
+
+
+def test_a_longer_proximal_link_gives_a_longer_proximal_part(session):
+    before = session.parts()["proximal"].extents.max()
+    session.set_field("proximal_length_mm", 70.0)
+    assert session.parts()["proximal"].extents.max() == pytest.approx(before + 70.0 - 58.4, abs=0.5)
+
+
+def test_the_stl_zip_holds_one_watertight_stl_per_part(session):
+    with zipfile.ZipFile(io.BytesIO(session.export_stl_zip())) as zf:
+        names = zf.namelist()
+        assert {n[:-4] for n in names} == set(session.parts())
+        for n in names:
+            mesh = trimesh.load(io.BytesIO(zf.read(n)), file_type="stl")
+            assert mesh.is_watertight and mesh.volume > 0
+
+
+def test_the_readout_shows_the_pulley_ratio_and_the_pla_mass(session):
+    session.set_field("distal_pulley_radius_mm", 6.5)
+    text = session.readout_text()
+    assert f"{8.1 / 6.5:.3f}" in text
+    assert "PLA mass" in text

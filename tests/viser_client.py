@@ -1,0 +1,158 @@
+"""HeadlessClient: an in-process websocket client speaking viser 1.1.1's wire protocol (tests, bench).
+
+The protocol is internal to viser and version-coupled; this helper is pinned to viser 1.1.x.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+import time
+import uuid
+from collections.abc import Callable
+from typing import Any
+
+import msgspec.msgpack
+import numpy as np
+import viser
+import websockets
+import zstandard
+
+CAMERA = dict(type="ViewerCameraMessage", wxyz=(1.0, 0.0, 0.0, 0.0), position=(0.3, -0.3, 0.3), fov=1.0,
+              near=0.01, far=100.0, image_height=720, image_width=1280, look_at=(0.0, 0.0, 0.0),
+              up_direction=(0.0, 0.0, 1.0))
+
+
+def decode_server_frame(raw: bytes) -> list[dict[str, Any]]:
+    """The messages of one server frame, numpy arrays resolved."""
+    inner_len = int.from_bytes(raw[0:8], "little")
+    comp_len = int.from_bytes(raw[8:16], "little")
+    inner = zstandard.ZstdDecompressor().decompress(raw[16:16 + comp_len], max_output_size=inner_len)
+    payload = msgspec.msgpack.decode(inner)
+    offset, bufs = 16 + comp_len, []
+    for n in payload["binaryBufferLengths"]:
+        offset += (8 - offset % 8) % 8
+        bufs.append(raw[offset:offset + n])
+        offset += n
+
+    def resolve(o: Any) -> Any:
+        if isinstance(o, dict):
+            if "__binary_index" in o and "dtype" in o:
+                return np.frombuffer(bufs[o["__binary_index"]], dtype=np.dtype(o["dtype"]))
+            return {k: resolve(v) for k, v in o.items()}
+        if isinstance(o, list):
+            return [resolve(v) for v in o]
+        return o
+
+    return [resolve(m) for m in payload["messages"]]
+
+
+class HeadlessClient:
+    """Connects like a browser tab, records every message with its arrival time, sends GUI events."""
+
+    def __init__(self, port: int, timeout: float = 10.0) -> None:
+        self.port = port
+        self.messages: list[dict[str, Any]] = []
+        self.arrivals: list[float] = []
+        self._lock = threading.Lock()
+        self._loop = asyncio.new_event_loop()
+        self._ready = threading.Event()
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._thread_main, daemon=True)
+        self._thread.start()
+        if not self._ready.wait(timeout):
+            raise TimeoutError(f"could not connect to viser on port {port}: {self._error}")
+
+    def _thread_main(self) -> None:
+        asyncio.set_event_loop(self._loop)
+        self._loop.run_until_complete(self._main())
+
+    async def _main(self) -> None:
+        try:
+            self.ws = await websockets.connect(f"ws://127.0.0.1:{self.port}",
+                                               subprotocols=[f"viser-v{viser.__version__}"], max_size=None)
+            await self.ws.send(msgspec.msgpack.encode(CAMERA))
+        except BaseException as exc:
+            self._error = exc
+            return
+        self._ready.set()
+        try:
+            async for raw in self.ws:
+                msgs = decode_server_frame(raw)
+                now = time.perf_counter()
+                with self._lock:
+                    self.messages.extend(msgs)
+                    self.arrivals.extend([now] * len(msgs))
+        except websockets.ConnectionClosed:
+            pass
+
+    def send(self, msg: dict[str, Any]) -> None:
+        asyncio.run_coroutine_threadsafe(self.ws.send(msgspec.msgpack.encode(msg)), self._loop).result(5)
+
+    def snapshot(self) -> list[dict[str, Any]]:
+        with self._lock:
+            return list(self.messages)
+
+    def find(self, type_: str, **match: Any) -> list[dict[str, Any]]:
+        """Messages of a type whose fields (or props) equal `match`."""
+        out = []
+        for m in self.snapshot():
+            if m["type"] != type_:
+                continue
+            props = m.get("props") if isinstance(m.get("props"), dict) else {}
+            if all(m.get(k) == v or props.get(k) == v for k, v in match.items()):
+                out.append(m)
+        return out
+
+    def wait_for(self, pred: Callable[[], Any], timeout: float = 10.0) -> Any:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout:
+            r = pred()
+            if r:
+                return r
+            time.sleep(0.01)
+        raise TimeoutError("condition not met within the timeout")
+
+    def gui(self, label: str, type_: str | None = None, timeout: float = 10.0) -> dict[str, Any]:
+        """The creation message of the GUI element with this label."""
+        def find() -> list[dict[str, Any]]:
+            return [m for m in self.snapshot() if m["type"].startswith("Gui") and m["type"].endswith("Message")
+                    and isinstance(m.get("props"), dict) and m["props"].get("label") == label
+                    and (type_ is None or m["type"] == type_)]
+        return self.wait_for(find, timeout)[-1]
+
+    def set_value(self, label: str, value: Any) -> None:
+        """What the browser sends when the user changes an input (or clicks: value True)."""
+        self.send({"type": "GuiUpdateMessage", "uuid": self.gui(label)["uuid"], "updates": {"value": value}})
+
+    def click(self, label: str) -> None:
+        self.set_value(label, True)
+
+    def upload(self, label: str, filename: str, content: bytes, mime_type: str = "application/octet-stream",
+               chunk: int = 512 * 1024) -> None:
+        """Upload a file through an upload button, in chunks as the browser does."""
+        src = self.gui(label)["uuid"]
+        tid = str(uuid.uuid4())
+        parts = [content[i:i + chunk] for i in range(0, len(content), chunk)] or [b""]
+        self.send({"type": "FileTransferStartUpload", "source_component_uuid": src, "transfer_uuid": tid,
+                   "filename": filename, "mime_type": mime_type, "part_count": len(parts),
+                   "size_bytes": len(content)})
+        for i, p in enumerate(parts):
+            self.send({"type": "FileTransferPart", "source_component_uuid": src, "transfer_uuid": tid,
+                       "part_index": i, "content": p})
+
+    def downloads(self) -> dict[str, bytes]:
+        """Completed file downloads: filename -> bytes."""
+        msgs = self.snapshot()
+        starts = {m["transfer_uuid"]: m for m in msgs if m["type"] == "FileTransferStartDownload"}
+        out = {}
+        for tid, start in starts.items():
+            parts = sorted((m for m in msgs if m["type"] == "FileTransferPart" and m["transfer_uuid"] == tid),
+                           key=lambda m: m["part_index"])
+            if len(parts) == start["part_count"]:
+                out[start["filename"]] = b"".join(bytes(p["content"]) for p in parts)
+        return out
+
+    def close(self) -> None:
+        asyncio.run_coroutine_threadsafe(self.ws.close(), self._loop)
+        self._thread.join(5)
