@@ -1,0 +1,46 @@
+"""Save a screenshot of the studio in headless Chromium (README): python tests/bench/screenshot_studio.py OUT."""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from playwright.sync_api import sync_playwright
+
+from studio.server.app import StudioApp
+
+ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+        "--disable-sync", "--no-first-run", "--disable-quic"]
+
+
+def main(out: str, preview: float = 0.45) -> None:
+    with tempfile.TemporaryDirectory() as designs, tempfile.TemporaryDirectory() as udd, sync_playwright() as p:
+        app = StudioApp(port=0, designs_dir=designs)
+        try:
+            ctx = p.chromium.launch_persistent_context(
+                udd, executable_path="/usr/bin/chromium", headless=True, args=ARGS,
+                viewport={"width": 1400, "height": 860})
+            page = ctx.pages[0]
+            page.goto(f"{app.url}?fixedDpr=1")
+            page.wait_for_function("() => !document.body.innerText.includes('Connecting...')", timeout=60_000)
+            tab = app.wait_for_tabs(1)[0]
+            tab.worker.wait_idle()
+            tab.preview.value = preview
+            tab.worker.wait_idle()
+            page.wait_for_timeout(4000)
+            note = page.locator(".mantine-Notification-root", has_text="Software WebGL")
+            if note.count():
+                note.locator("button").first.click()
+            page.wait_for_timeout(1500)
+            Path(out).parent.mkdir(parents=True, exist_ok=True)
+            page.screenshot(path=out)
+            ctx.close()
+        finally:
+            app.stop()
+            time.sleep(0.1)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1] if len(sys.argv) > 1 else "static/screenshot.png")

@@ -1,0 +1,159 @@
+"""The studio in real Chromium (Debian's, driven by Playwright): connect, edit, download, two tabs.
+
+Marked `browser`; skipped locally without /usr/bin/chromium, but a failure when CI is set.
+One browser and one studio server are shared by the module; each test opens its own tab(s).
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import shutil
+import tempfile
+import time
+import zipfile
+from collections.abc import Iterator
+
+import pytest
+import trimesh
+
+from studio.design import GripperDesign
+from studio.server.app import StudioApp
+from studio.server.tab import StudioTab
+
+pytestmark = pytest.mark.browser
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+        "--disable-sync", "--no-first-run", "--disable-quic"]
+MESH_LENGTH_JS = """(name) => {
+  const node = window.__viserMutable && window.__viserMutable.nodeRefFromName[name];
+  if (!node) return null;
+  let zmin = Infinity, zmax = -Infinity;
+  node.traverse((o) => {
+    if (!o.isMesh) return;
+    const p = o.geometry.attributes.position;
+    for (let i = 0; i < p.count; i++) { const z = p.getZ(i); zmin = Math.min(zmin, z); zmax = Math.max(zmax, z); }
+  });
+  return zmax > zmin ? (zmax - zmin) * 1000 : null;
+}"""
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator:
+    if not (os.path.exists(CHROMIUM) and shutil.which("chromium")):
+        if os.environ.get("CI"):
+            pytest.fail(f"{CHROMIUM} is missing; .ci/run installs Debian's chromium")
+        pytest.skip("Debian's chromium is not installed")
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with tempfile.TemporaryDirectory() as udd, sync_api.sync_playwright() as p:
+        ctx = p.chromium.launch_persistent_context(
+            udd, executable_path=CHROMIUM, headless=True, args=ARGS, viewport={"width": 1280, "height": 800},
+            accept_downloads=True)
+        yield ctx
+        ctx.close()
+
+
+@pytest.fixture(scope="module")
+def app(tmp_path_factory) -> Iterator[StudioApp]:
+    a = StudioApp(port=0, designs_dir=tmp_path_factory.mktemp("designs"), settle_s=0.2)
+    yield a
+    a.stop()
+
+
+def _open(browser, app: StudioApp):
+    before = set(app.tabs)
+    page = browser.new_page()
+    page.goto(f"{app.url}?fixedDpr=1")
+    page.wait_for_function("() => !document.body.innerText.includes('Connecting...')", timeout=60_000)
+    page.get_by_text("Proximal length [mm]").first.wait_for(timeout=60_000)
+    t0 = time.monotonic()
+    while not set(app.tabs) - before:
+        assert time.monotonic() - t0 < 30, "the tab did not register on the server"
+        time.sleep(0.02)
+    tab = app.tabs[(set(app.tabs) - before).pop()]
+    tab.worker.wait_idle()
+    page.wait_for_function(f"() => ({MESH_LENGTH_JS})('/gripper/finger_0/proximal') !== null", timeout=60_000)
+    return page, tab
+
+
+def _slider_row(page, label: str):
+    return page.locator("label", has_text=label).locator("xpath=ancestor::div[contains(@class,'Flex-root')][1]")
+
+
+def _mesh_length_mm(page, node: str) -> float:
+    return page.evaluate(MESH_LENGTH_JS, node)
+
+
+def _wait_mesh_length(page, node: str, length_mm: float) -> None:
+    page.wait_for_function(
+        f"() => Math.abs(({MESH_LENGTH_JS})('{node}') - {length_mm}) < 0.2", timeout=60_000)
+
+
+def test_the_page_connects_and_shows_the_generated_panels_and_the_readout(browser, app):
+    page, _tab = _open(browser, app)
+    try:
+        for group in ("Links", "Pulleys & springs", "Motor & tendon", "Mechanism", "Print"):
+            assert page.get_by_text(group, exact=True).count() >= 1
+        page.get_by_text("pulley ratio").first.wait_for(timeout=30_000)
+        assert _mesh_length_mm(page, "/gripper/finger_0/proximal") == pytest.approx(58.4, abs=0.2)
+    finally:
+        page.close()
+
+
+def test_a_slider_moved_in_the_browser_changes_the_rendered_mesh(browser, app):
+    page, tab = _open(browser, app)
+    try:
+        box = _slider_row(page, "Proximal length").locator("input:not([type='hidden'])")
+        box.click()
+        box.press("Control+a")
+        box.fill("71")
+        box.press("Enter")
+        _wait_mesh_length(page, "/gripper/finger_0/proximal", 71.0)
+        thumb = _slider_row(page, "Proximal length").get_by_role("slider")
+        thumb.focus()
+        thumb.press("ArrowRight")
+        _wait_mesh_length(page, "/gripper/finger_0/proximal", 71.1)
+        assert tab.session.design.proximal_length_mm == pytest.approx(71.1)
+    finally:
+        page.close()
+
+
+def test_an_stl_download_arrives_and_every_part_is_watertight(browser, app, tmp_path):
+    page, _tab = _open(browser, app)
+    try:
+        page.get_by_role("tab", name="Files").click()
+        with page.expect_download(timeout=60_000) as dl:
+            page.get_by_role("button", name="Download STL (zip)").click()
+        path = tmp_path / dl.value.suggested_filename
+        dl.value.save_as(path)
+        with zipfile.ZipFile(path) as zf:
+            assert "proximal.stl" in zf.namelist()
+            for name in zf.namelist():
+                mesh = trimesh.load(io.BytesIO(zf.read(name)), file_type="stl")
+                assert mesh.is_watertight, name
+    finally:
+        page.close()
+
+
+def test_two_tabs_stay_independent(browser, app):
+    page_a, tab_a = _open(browser, app)
+    page_b, tab_b = _open(browser, app)
+    try:
+        start = tab_b.session.design.distal_length_mm
+        box = _slider_row(page_a, "Distal length").locator("input:not([type='hidden'])")
+        box.click()
+        box.press("Control+a")
+        box.fill("28")
+        box.press("Enter")
+        _wait_mesh_length(page_a, "/gripper/finger_0/distal", 28.0)
+        page_b.wait_for_timeout(500)
+        assert _mesh_length_mm(page_b, "/gripper/finger_0/distal") == pytest.approx(start, abs=0.2)
+        other = _slider_row(page_b, "Distal length").locator("input:not([type='hidden'])")
+        assert float(other.input_value()) == pytest.approx(start)
+        assert tab_b.session.design.distal_length_mm == start
+        assert isinstance(tab_a, StudioTab) and tab_a.session.design.distal_length_mm == 28.0
+        assert GripperDesign().distal_length_mm != 28.0
+    finally:
+        page_a.close()
+        page_b.close()
