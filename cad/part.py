@@ -1,0 +1,443 @@
+"""One function per printed part, each a manifold3d solid in mm in its own print frame (flat face down).
+
+Parts are modelled in their kinematic (link) frame (see `cad.layout`) and carry `link_T_print`, the
+pose of the print frame in that link frame. `build_parts` caches every part by the design fields it
+reads (`PART_FIELDS`) and the resolution, so moving one slider rebuilds only what it touches.
+Finger 1 reuses finger 0's parts turned 180° about z; palm features are built once per finger and
+turned with it, so the palm has the same symmetry.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import threading
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import trimesh
+from manifold3d import OpType
+
+from cad import layout as geo
+from cad.primitive import (
+    CrossSection,
+    Manifold,
+    apply,
+    box,
+    capsule,
+    chamfer_rect,
+    check_resolution,
+    checked,
+    cylinder_y,
+    cylinder_z,
+    disk,
+    extrude_xy,
+    extrude_xz,
+    extrude_yz,
+    polygon,
+    rect,
+    rot_x,
+    rot_y,
+    rot_z,
+    round_concave,
+    round_convex,
+    segments,
+    stroke,
+    subtract,
+    to_trimesh,
+    translation,
+    union,
+)
+from studio.design import GripperDesign
+from studio.errors import GeometryError
+
+PART_NAMES: tuple[str, ...] = ("palm", "knuckle", "proximal", "distal", "carriage", "spool")
+
+#: Every design field each part's geometry reads (the cache key of that part).
+PART_FIELDS: dict[str, tuple[str, ...]] = {
+    "knuckle": tuple(dict.fromkeys(geo.DRIVE_FIELDS + geo.SPRING_FIELDS["proximal"])),
+    "proximal": tuple(dict.fromkeys(
+        geo.JOINT_FIELDS + geo.SPRING_FIELDS["proximal"] + geo.SPRING_FIELDS["distal"]
+        + ("proximal_length_mm", "proximal_pulley_radius_mm", "distal_pulley_radius_mm",
+           "proximal_joint_limit_deg", "coupled_pass_radius_mm"))),
+    "distal": tuple(dict.fromkeys(
+        geo.JOINT_FIELDS + geo.SPRING_FIELDS["distal"]
+        + ("distal_length_mm", "distal_pulley_radius_mm", "distal_joint_limit_deg"))),
+    "carriage": geo.DRIVE_FIELDS,
+    "spool": ("spool_radius_mm", "motor_shaft_diameter_mm", "tendon_diameter_mm", "print_clearance_mm",
+              "min_wall_mm"),
+    "palm": geo.PALM_FIELDS,
+}
+
+
+@dataclass(frozen=True, eq=False)
+class Part:
+    """A printed part: its solid and mesh in the print frame (mm), plus where that frame sits in the link."""
+
+    name: str
+    mesh: trimesh.Trimesh
+    manifold: Manifold
+    volume_mm3: float
+    genus: int
+    resolution: str
+    link_T_print: np.ndarray
+    dims: dict[str, Any] = field(default_factory=dict)
+
+    def to_manifold(self) -> Manifold:
+        return self.manifold
+
+    def link_mesh(self) -> trimesh.Trimesh:
+        """The mesh in the part's link frame (the frame `cad.assembly` poses and the URDF uses)."""
+        mesh = self.mesh.copy()
+        mesh.apply_transform(self.link_T_print)
+        return mesh
+
+    @property
+    def bounds_mm(self) -> np.ndarray:
+        return np.asarray(self.mesh.bounds)
+
+
+# ---------------------------------------------------------------- shared link pieces
+
+
+def _link_frame_to_print(thickness: float) -> np.ndarray:
+    """Finger links print on their dorsal face: link x (palmar) points up, dorsal face at z = 0."""
+    print_T_link = translation(0.0, 0.0, thickness / 2) @ rot_y(-math.pi / 2)
+    return np.linalg.inv(print_T_link)
+
+
+def _cylinder_x(cy: float, cz: float, radius: float, x0: float, x1: float, res: str) -> Manifold:
+    return apply(cylinder_z(0.0, 0.0, radius, x0, x1, res), translation(0.0, cy, cz) @ rot_y(math.pi / 2))
+
+
+def _fork_profile_yz(j: geo.JointLayout, top_z: float, joint_z: float, res: str) -> CrossSection:
+    """The y-z outline of a part whose tip is a fork around the joint at `joint_z` (full width below)."""
+    fillet = min(1.5, 0.35 * (j.gap_y1 - j.gap_y0))
+    slot = rect(j.gap_y0, joint_z - j.slot_depth, j.gap_y1, top_z + 5.0)
+    return rect(-j.width / 2, -1.0, j.width / 2, top_z + 1.0) - round_convex(slot, fillet, res)
+
+
+def _tongue_profile_yz(j: geo.JointLayout, top_z: float, res: str, fork_joint_z: float | None) -> CrossSection:
+    """The y-z outline of a link: tongue at the base, full width from `body_start`, optional tip fork."""
+    tongue = rect(j.tongue_y0, -j.boss_r - 1.0, j.tongue_y1, j.body_start + 0.5)
+    body = rect(-j.width / 2, j.body_start, j.width / 2, top_z + 1.0)
+    shape = round_concave(tongue + body, min(0.6, 0.5 * j.cheek_a), res)
+    if fork_joint_z is not None:
+        fillet = min(1.5, 0.35 * (j.gap_y1 - j.gap_y0))
+        slot = rect(j.gap_y0, fork_joint_z - j.slot_depth, j.gap_y1, top_z + 5.0)
+        shape = shape - round_convex(slot, fillet, res)
+    return shape
+
+
+def _fork_end_xz(j: geo.JointLayout, joint_z: float, res: str) -> CrossSection:
+    """Round cheek ends around the tip joint plus the dorsal open stop the child's body rests on."""
+    r = j.boss_r
+    stop = rect(-r, joint_z, -r + j.thickness / 4, joint_z + j.body_start - j.stop_gap)
+    return disk(0.0, joint_z, r, res) + stop
+
+
+def _tongue_cutters(d: GripperDesign, j: geo.JointLayout, joint: str, pulley_r: float, limit_deg: float,
+                    res: str) -> list[Manifold]:
+    """Bore, magnet pocket, spring seat and leg slot, and the anchored tendon groove of a tongue."""
+    seat_r, seat_depth = geo.spring_seat(d, joint)
+    spring = geo.torsion_spring(d, joint)
+    y0, y1 = j.tongue_y0, j.tongue_y1
+    cut = [
+        cylinder_y(0.0, 0.0, j.bore_r, y0 - 0.5, y0 + j.pin_depth, res),
+        cylinder_y(0.0, 0.0, seat_r, y0 - 0.5, y0 + seat_depth, res),
+        cylinder_y(0.0, 0.0, j.magnet_r, y1 - j.magnet_depth, y1 + 0.5, res),
+    ]
+    # the spring's tongue leg: relaxed when the slot pair is 180° apart, i.e. at q = -preload
+    a_t = math.radians(90.0 - spring.preload_deg)
+    u = (math.cos(a_t), math.sin(a_t))
+    leg = stroke([(u[0] * (seat_r - 0.3), u[1] * (seat_r - 0.3)),
+                  (u[0] * (seat_r + spring.leg_length_mm), u[1] * (seat_r + spring.leg_length_mm))],
+                 spring.wire_mm / 2 + j.clearance, res)
+    ys = y0 + seat_depth
+    cut.append(extrude_xz(leg, ys - spring.wire_mm - j.clearance, ys + 0.2))
+    cut.extend(_groove(j, pulley_r, limit_deg, res))
+    return cut
+
+
+def _fan(origin_fn: Callable[[float], tuple[float, float]], limit_rad: float, half: float, reach: float,
+         radius: float, res: str) -> CrossSection:
+    """Region swept by a tendon that leaves the link along (sin q, -cos q) from origin_fn(q), q in [0, limit]."""
+    steps = max(2, int(math.ceil(limit_rad / (2 * math.acos(max(0.0, 1 - 0.3 * half / max(radius, 1e-3)))))) + 1)
+    qs = np.linspace(0.0, limit_rad, steps)
+    n = segments(half, res)
+    pieces = []
+    for qa, qb in zip(qs[:-1], qs[1:], strict=True):
+        pts = []
+        for q in (qa, qb):
+            ox, oz = origin_fn(float(q))
+            pts += [(ox, oz), (ox + reach * math.sin(q), oz - reach * math.cos(q))]
+        pieces.append(CrossSection.batch_hull([CrossSection.circle(half, n).translate(p) for p in pts]))
+    return CrossSection.batch_boolean(pieces, OpType.Add)
+
+
+def _groove(j: geo.JointLayout, r: float, limit_deg: float, res: str) -> list[Manifold]:
+    """Tendon groove of pulley radius r: wrap arc, exit fan, anchor cross hole and knot pocket."""
+    a = j.groove_half
+    theta_a = geo.anchor_angle_rad(limit_deg)
+    n_arc = max(3, int(math.ceil((theta_a + math.radians(30)) / math.radians(12))))
+    arc = [(r * math.cos(t), r * math.sin(t)) for t in np.linspace(-math.radians(30), theta_a, n_arc)]
+    reach = j.thickness + 2.0
+    fan = _fan(lambda q: (r * math.cos(q), r * math.sin(q)), math.radians(limit_deg), a, reach, r, res)
+    anchor = arc[-1]
+    cross = stroke([anchor, (-j.boss_r - 1.0, anchor[1])], a, res)
+    sketch = stroke(arc, a, res) + fan + cross
+    knot_r = 1.5 * j.tendon + j.clearance
+    return [
+        extrude_xz(sketch, j.groove_y - a, j.groove_y + a),
+        _cylinder_x(j.groove_y, anchor[1], knot_r, -j.boss_r - 1.0, -j.boss_r + 1.5, res),
+    ]
+
+
+def _fork_cutters(d: GripperDesign, j: geo.JointLayout, joint_z: float, child_joint: str, res: str) -> list[Manifold]:
+    """Press bore in cheek A, the child's spring-leg slot in cheek A, the hall PCB slot in cheek B."""
+    seat_r, _ = geo.spring_seat(d, child_joint)
+    spring = geo.torsion_spring(d, child_joint)
+    leg = stroke([(0.0, joint_z - (seat_r - 0.3)), (0.0, joint_z - (seat_r + spring.leg_length_mm))],
+                 spring.wire_mm / 2 + j.clearance, res)
+    s = j.pcb_side
+    return [
+        cylinder_y(0.0, joint_z, j.press_r, -j.width / 2 - 0.5, j.gap_y0 + j.clearance / 2, res),
+        extrude_xz(leg, j.gap_y0 - spring.wire_mm - j.clearance, j.gap_y0 + j.clearance / 2),
+        box(-s / 2, j.width / 2 - j.pcb_depth, joint_z - s / 2, s / 2, j.width / 2 + 0.5, joint_z + j.boss_r + 1.0),
+    ]
+
+
+def _finish(name: str, solid: Manifold, link_T_print: np.ndarray, res: str, dims: dict[str, Any]) -> Part:
+    print_T_link = np.linalg.inv(link_T_print)
+    solid = checked(apply(solid, print_T_link), name)
+    mesh = to_trimesh(solid)
+    return Part(name=name, mesh=mesh, manifold=solid, volume_mm3=float(solid.volume()), genus=int(solid.genus()),
+                resolution=res, link_T_print=link_T_print, dims=dims)
+
+
+def spool_size(d: GripperDesign) -> tuple[float, float, float]:
+    """(flange radius, drum width, flange thickness) of the spool [mm]."""
+    return d.spool_radius_mm + max(1.5, 2 * d.tendon_diameter_mm), max(6.0, 5 * d.tendon_diameter_mm), max(
+        1.2, d.min_wall_mm)
+
+
+def link_T_print(design: GripperDesign, name: str) -> np.ndarray:
+    """Pose of a part's print frame in its link frame, from the design alone (no geometry built)."""
+    if name == "palm":
+        pl = geo.palm_layout(design)
+        return translation(0.0, 0.0, -pl.depth - pl.boss_t)
+    if name == "knuckle":
+        return np.eye(4)
+    if name in ("proximal", "distal"):
+        return _link_frame_to_print(design.link_thickness_mm)
+    if name == "carriage":
+        return translation(0.0, 0.0, -geo.drive(design).carriage_below)
+    if name == "spool":
+        _, sw, ft = spool_size(design)
+        return rot_x(-math.pi / 2) @ translation(0.0, 0.0, -(2 * ft + sw) / 2)
+    raise GeometryError(f"unknown part {name!r}; parts: {', '.join(PART_NAMES)}")
+
+
+# ---------------------------------------------------------------- the parts
+
+
+def build_knuckle(d: GripperDesign, resolution: str = "draft") -> Part:
+    """Knuckle: foot bolted to the palm, carriage channel, tendon channels, fork of the proximal joint."""
+    res = check_resolution(resolution)
+    j = geo.joint_layout(d)
+    dr = geo.drive(d)
+    K, r = d.knuckle_length_mm, j.boss_r
+    ext, foot_t, screws = geo.knuckle_foot(d)
+    side = rect(-r, 0.5, r, K) + _fork_end_xz(j, K, res)
+    body = extrude_xz(side, -j.width / 2 - 1.0, j.width / 2 + 1.0) ^ extrude_yz(
+        _fork_profile_yz(j, K + j.body_start, K, res), -r - 1.0, r + 1.0)
+    foot = extrude_xy(chamfer_rect(-r - 1.5, -j.width / 2 - ext, r + 1.5, j.width / 2 + ext, 1.5), 0.0, foot_t)
+    solid = union([body, foot])
+    x0, y0, _, x1, y1, z1 = dr.channel
+    od = dr.bearing[2]
+    r_pass = geo.pass_radius_mm(d)
+    a = j.groove_half
+    z_in = z1 - 0.5
+    z_out = dr.fork_bottom_z + 0.5
+    cut = [
+        box(x0, y0, -1.0, x1, y1, z1),
+        capsule((dr.carriage_x + od / 2, j.groove_y, z_in), (d.proximal_pulley_radius_mm, j.groove_y, z_out), a, res),
+        capsule((dr.carriage_x - od / 2, j.pass_y, z_in), (r_pass, j.pass_y, z_out), a, res),
+        *(cylinder_z(sx, sy, geo.KNUCKLE_SCREW_HOLE_MM / 2, -1.0, foot_t + 1.0, res) for sx, sy in screws),
+        *_fork_cutters(d, j, K, "proximal", res),
+    ]
+    dims = {"press_bore_r": j.press_r, "fork_gap_mm": j.gap_y1 - j.gap_y0, "channel": dr.channel,
+            "joint_z": K}
+    return _finish("knuckle", subtract(solid, cut), link_T_print(d, "knuckle"), res, dims)
+
+
+def build_proximal(d: GripperDesign, resolution: str = "draft") -> Part:
+    """Proximal phalanx: tongue with pulley r1 on the proximal joint, channel for branch 2, distal fork."""
+    res = check_resolution(resolution)
+    j = geo.joint_layout(d)
+    L1, r = d.proximal_length_mm, j.boss_r
+    side = disk(0.0, 0.0, r, res) + rect(-r, 0.0, r, L1) + _fork_end_xz(j, L1, res)
+    body = extrude_xz(side, -j.width / 2 - 1.0, j.width / 2 + 1.0) ^ extrude_yz(
+        _tongue_profile_yz(j, L1 + j.body_start, res, L1), -r - 1.0, r + 1.0)
+    r1, r2 = d.proximal_pulley_radius_mm, d.distal_pulley_radius_mm
+    r_pass = geo.pass_radius_mm(d)
+    a = j.groove_half
+    limit = math.radians(d.proximal_joint_limit_deg)
+    fan = _fan(lambda q: (r_pass, 0.0), limit, a, j.thickness + 2.0, r_pass, res)
+    branch2 = fan + stroke([(r_pass, 0.0), (r2, L1)], a, res)
+    cut = [
+        *_tongue_cutters(d, j, "proximal", r1, d.proximal_joint_limit_deg, res),
+        extrude_xz(branch2, j.pass_y - a, j.pass_y + a),
+        *_fork_cutters(d, j, L1, "distal", res),
+    ]
+    dims = {"bore_r": j.bore_r, "press_bore_r": j.press_r, "pulley_r": r1, "pass_r": r_pass,
+            "groove_y": j.groove_y, "pass_y": j.pass_y, "joint_z": L1}
+    return _finish("proximal", subtract(body, cut), link_T_print(d, "proximal"), res, dims)
+
+
+def build_distal(d: GripperDesign, resolution: str = "draft") -> Part:
+    """Distal phalanx: tongue with pulley r2 (branch 2 anchored in its groove) and a rounded fingertip."""
+    res = check_resolution(resolution)
+    j = geo.joint_layout(d)
+    L2, r = d.distal_length_mm, j.boss_r
+    tip_r = min(0.8 * r, 6.0)
+    side = round_convex(disk(0.0, 0.0, r, res) + rect(-r, 0.0, r, L2), tip_r, res)
+    body = extrude_xz(side, -j.width / 2 - 1.0, j.width / 2 + 1.0) ^ extrude_yz(
+        _tongue_profile_yz(j, L2, res, None), -r - 1.0, r + 1.0)
+    groove_j = _with_groove_y(j, j.pass_y)
+    cut = _tongue_cutters(d, groove_j, "distal", d.distal_pulley_radius_mm, d.distal_joint_limit_deg, res)
+    dims = {"bore_r": j.bore_r, "pulley_r": d.distal_pulley_radius_mm, "groove_y": j.pass_y, "tip_z": L2}
+    return _finish("distal", subtract(body, cut), link_T_print(d, "distal"), res, dims)
+
+
+def _with_groove_y(j: geo.JointLayout, y: float) -> geo.JointLayout:
+    return dataclasses.replace(j, groove_y=y)
+
+
+def build_carriage(d: GripperDesign, resolution: str = "draft") -> Part:
+    """Movable-pulley carriage (sled): bearing slot and axle bore, motor-tendon anchor hole and knot pocket."""
+    res = check_resolution(resolution)
+    dr = geo.drive(d)
+    c, td = d.print_clearance_mm, d.tendon_diameter_mm
+    _, bore, od, bw = dr.bearing
+    cx, cy = dr.carriage_size
+    lo, hi = -dr.carriage_below, dr.carriage_above
+    solid = extrude_xy(chamfer_rect(-cx / 2, -cy / 2, cx / 2, cy / 2, min(0.8, 0.2 * cx)), lo, hi)
+    cut = [
+        box(-cx / 2 - 1.0, -bw / 2 - c, -od / 2 - c, cx / 2 + 1.0, bw / 2 + c, hi + 1.0),
+        cylinder_y(0.0, 0.0, bore / 2, -cy / 2 - 1.0, cy / 2 + 1.0, res),
+        cylinder_z(0.0, 0.0, td / 2 + c, lo - 1.0, -od / 2 - c + 0.5, res),
+        cylinder_z(0.0, 0.0, 1.5 * td + c, -od / 2 - c - 1.5, -od / 2 - c + 0.5, res),
+        _cylinder_x(0.0, lo + 1.0 + td, td / 2 + c, -cx / 2 - 1.0, cx / 2 + 1.0, res),
+    ]
+    dims = {"bearing": dr.bearing[0], "axle_bore_r": bore / 2, "bearing_od": od, "bearing_width": bw}
+    return _finish("carriage", subtract(solid, cut), link_T_print(d, "carriage"), res, dims)
+
+
+def build_spool(d: GripperDesign, resolution: str = "draft") -> Part:
+    """Motor spool: a flanged drum of the design's spool radius with a D-shaft hole and a tendon cross hole."""
+    res = check_resolution(resolution)
+    rs, shaft, c, td = d.spool_radius_mm, d.motor_shaft_diameter_mm, d.print_clearance_mm, d.tendon_diameter_mm
+    rf, sw, ft = spool_size(d)
+    h = 2 * ft + sw
+    ch = min(0.4, 0.3 * ft)
+    profile = polygon([(0.0, 0.0), (rf - ch, 0.0), (rf, ch), (rf, ft), (rs, ft), (rs, ft + sw), (rf, ft + sw),
+                       (rf, h - ch), (rf - ch, h), (0.0, h)])
+    solid = Manifold.revolve(profile, segments(rf, res))
+    hole_r = shaft / 2 + c / 2
+    flat = shaft / 2 - shaft / 6 + c / 2
+    d_hole = disk(0.0, 0.0, hole_r, res) ^ rect(-hole_r - 1.0, -hole_r - 1.0, flat, hole_r + 1.0)
+    e = 0.5 * (hole_r + rs)
+    ra = max(0.2, min(td / 2 + c / 2, 0.5 * (rs - hole_r) - 0.3))
+    cut = [extrude_xy(d_hole, -1.0, h + 1.0), _cylinder_x(e, ft + sw / 2, ra, -rf - 1.0, rf + 1.0, res)]
+    l_T_p = link_T_print(d, "spool")
+    dims = {"drum_r": rs, "flange_r": rf, "d_hole_r": hole_r, "d_flat": flat, "width": h}
+    return _finish("spool", apply(subtract(solid, cut), l_T_p), l_T_p, res, dims)
+
+
+def _palm_finger_cutters(d: GripperDesign, res: str, pl: geo.PalmLayout) -> list[Manifold]:
+    """Finger 0's carriage channel, spool cavity, shaft hole, motor pocket, tendon exit, insert holes."""
+    dr = geo.drive(d)
+    c, td = d.print_clearance_mm, d.tendon_diameter_mm
+    x0, y0, z0, x1, y1, _ = dr.channel
+    xs, _, zs = dr.spool_centre
+    half_y = pl.size[1] / 2
+    wall0 = dr.spool_width / 2 + dr.flange_t + 1.0
+    cut = [
+        box(x0, y0, z0, x1, y1, 1.0),
+        cylinder_y(xs, zs, dr.flange_r + 1.0, -half_y - 1.0, wall0, res),
+        cylinder_y(xs, zs, d.motor_shaft_diameter_mm / 2 + c + 0.5, wall0 - 0.5, dr.motor_y0 + 0.5, res),
+        cylinder_y(xs, zs, geo.MOTOR_DIAMETER_MM / 2 + c, dr.motor_y0, half_y + 1.0, res),
+        cylinder_z(dr.carriage_x, 0.0, td / 2 + c + 0.2, zs, z0 + 0.5, res),
+    ]
+    for dx in (-geo.MOTOR_SCREW_SPACING_MM / 2, geo.MOTOR_SCREW_SPACING_MM / 2):
+        cut.append(cylinder_y(xs + dx, zs, geo.MOTOR_SCREW_HOLE_MM / 2, wall0 - 0.5, dr.motor_y0 + 0.5, res))
+    for sx, sy in pl.knuckle_screws:
+        cut.append(cylinder_z(sx, sy, geo.INSERT_HOLE_MM / 2, -geo.INSERT_DEPTH_MM, 1.0, res))
+    return cut
+
+
+def build_palm(d: GripperDesign, resolution: str = "draft") -> Part:
+    """Palm: both fingers' motor pockets with shaft holes, carriage channels, tendon exits, knuckle
+    inserts, and a mounting flange with counterbored bolt holes for the arm (gripper frame, z <= 0)."""
+    res = check_resolution(resolution)
+    pl = geo.palm_layout(d)
+    sx, sy = pl.size
+    block = extrude_xy(chamfer_rect(-sx / 2, -sy / 2, sx / 2, sy / 2, 4.0), -pl.depth, 0.0)
+    name, pcd, hole, cbore, _, boss_d = pl.flange
+    bottom = -pl.depth - pl.boss_t
+    boss = cylinder_z(0.0, 0.0, boss_d / 2, bottom, -pl.depth + 0.5, res)
+    solid = union([block, boss])
+    finger = _palm_finger_cutters(d, res, pl)
+    half = d.palm_width_mm / 2
+    cut: list[Manifold] = []
+    for gripper_T_finger in (translation(-half, 0.0, 0.0), rot_z(math.pi) @ translation(-half, 0.0, 0.0)):
+        cut.extend(apply(c, gripper_T_finger) for c in finger)
+    p = pcd / 2 / math.sqrt(2)
+    for hx, hy in ((p, p), (-p, p), (-p, -p), (p, -p)):
+        cut.append(cylinder_z(hx, hy, hole / 2, bottom - 1.0, bottom + 8.5, res))
+        cut.append(cylinder_z(hx, hy, cbore / 2, bottom + 8.0, 1.0, res))
+    dims = {"size_x": sx, "size_y": sy, "depth": pl.depth, "flange": name, "boss_t": pl.boss_t}
+    return _finish("palm", subtract(solid, cut), link_T_print(d, "palm"), res, dims)
+
+
+BUILDERS: dict[str, Callable[[GripperDesign, str], Part]] = {
+    "palm": build_palm, "knuckle": build_knuckle, "proximal": build_proximal, "distal": build_distal,
+    "carriage": build_carriage, "spool": build_spool,
+}
+
+_CACHE: OrderedDict[tuple[Any, ...], Part] = OrderedDict()
+_CACHE_SIZE = 96
+_LOCK = threading.Lock()
+
+
+def build_part(design: GripperDesign, name: str, resolution: str = "draft") -> Part:
+    """One part, from the cache when the fields it depends on are unchanged."""
+    if name not in BUILDERS:
+        raise GeometryError(f"unknown part {name!r}; parts: {', '.join(PART_NAMES)}")
+    check_resolution(resolution)
+    key = (name, design.values(PART_FIELDS[name]), resolution)
+    with _LOCK:
+        hit = _CACHE.get(key)
+        if hit is not None:
+            _CACHE.move_to_end(key)
+            return hit
+    part = BUILDERS[name](design, resolution)
+    with _LOCK:
+        _CACHE[key] = part
+        while len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    return part
+
+
+def build_parts(design: GripperDesign, resolution: str = "draft") -> dict[str, Part]:
+    """Every printed part (identical fingers once), keyed by PART_NAMES."""
+    return {name: build_part(design, name, resolution) for name in PART_NAMES}
+
+
+def clear_cache() -> None:
+    with _LOCK:
+        _CACHE.clear()

@@ -1,0 +1,217 @@
+"""Solid and 2-D primitives on manifold3d, 4x4 transforms, mesh conversion (mm, right-handed frames).
+
+The only module besides the part builders that touches manifold3d directly. Circles get a segment
+count from the resolution ("draft" for live editing, "print" for files) and their radius, so small
+holes stay cheap and large arcs stay smooth.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import manifold3d as m3d
+import numpy as np
+import trimesh
+from manifold3d import CrossSection, Manifold
+
+from studio.errors import GeometryError
+
+RESOLUTIONS: tuple[str, ...] = ("draft", "print")
+
+#: (target chord length [mm], min segments, max segments) of a full circle per resolution.
+_SEGMENTS: dict[str, tuple[float, int, int]] = {"draft": (2.2, 10, 32), "print": (0.35, 24, 160)}
+
+
+def check_resolution(resolution: str) -> str:
+    """Return `resolution` or raise a GeometryError listing the allowed values."""
+    if resolution not in _SEGMENTS:
+        raise GeometryError(f"resolution={resolution!r} is not allowed; choose one of: {', '.join(RESOLUTIONS)}")
+    return resolution
+
+
+def segments(radius_mm: float, resolution: str) -> int:
+    """Segments of a full circle of `radius_mm` (a multiple of 4 so axis-aligned extremes are vertices)."""
+    chord, lo, hi = _SEGMENTS[resolution]
+    n = int(math.ceil(2 * math.pi * max(radius_mm, 1e-3) / chord))
+    n = min(max(n, lo), hi)
+    return 4 * int(math.ceil(n / 4))
+
+
+# ---------------------------------------------------------------- transforms (4x4, mm)
+
+
+def translation(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> np.ndarray:
+    t = np.eye(4)
+    t[:3, 3] = (x, y, z)
+    return t
+
+
+def rot_x(angle_rad: float) -> np.ndarray:
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    t = np.eye(4)
+    t[1:3, 1:3] = [[c, -s], [s, c]]
+    return t
+
+
+def rot_y(angle_rad: float) -> np.ndarray:
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    t = np.eye(4)
+    t[0, 0], t[0, 2], t[2, 0], t[2, 2] = c, s, -s, c
+    return t
+
+
+def rot_z(angle_rad: float) -> np.ndarray:
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    t = np.eye(4)
+    t[:2, :2] = [[c, -s], [s, c]]
+    return t
+
+
+def apply(solid: Manifold, a_T_b: np.ndarray) -> Manifold:
+    """Express a solid given in frame b in frame a."""
+    return solid.transform(np.asarray(a_T_b, dtype=float)[:3, :])
+
+
+# ---------------------------------------------------------------- 2-D
+
+
+def polygon(points: Sequence[Sequence[float]]) -> CrossSection:
+    """A simple polygon (any orientation) as a cross-section."""
+    pts = np.asarray(points, dtype=float)
+    area = 0.5 * float(np.dot(pts[:, 0], np.roll(pts[:, 1], -1)) - np.dot(np.roll(pts[:, 0], -1), pts[:, 1]))
+    if area < 0:
+        pts = pts[::-1]
+    return CrossSection([pts])
+
+
+def rect(x0: float, y0: float, x1: float, y1: float) -> CrossSection:
+    return CrossSection.square((x1 - x0, y1 - y0)).translate((x0, y0))
+
+
+def disk(cx: float, cy: float, radius: float, resolution: str) -> CrossSection:
+    return CrossSection.circle(radius, segments(radius, resolution)).translate((cx, cy))
+
+
+def stroke(points: Sequence[Sequence[float]], half_width: float, resolution: str) -> CrossSection:
+    """A thick polyline with round ends and joints (a 2-D tendon path of the given half width)."""
+    n = segments(half_width, resolution)
+    circles = [CrossSection.circle(half_width, n).translate((float(p[0]), float(p[1]))) for p in points]
+    if len(circles) == 1:
+        return circles[0]
+    return CrossSection.batch_boolean(
+        [CrossSection.batch_hull([a, b]) for a, b in zip(circles[:-1], circles[1:], strict=True)],
+        m3d.OpType.Add,
+    )
+
+
+def round_convex(section: CrossSection, radius: float, resolution: str) -> CrossSection:
+    """Round the convex corners of a 2-D shape (a fillet where it is cut out of a part)."""
+    n = segments(radius, resolution)
+    return section.offset(-radius, m3d.JoinType.Round, 2.0, n).offset(radius, m3d.JoinType.Round, 2.0, n)
+
+
+def round_concave(section: CrossSection, radius: float, resolution: str) -> CrossSection:
+    """Fill the concave corners of a 2-D shape with fillets of `radius`."""
+    n = segments(radius, resolution)
+    return section.offset(radius, m3d.JoinType.Round, 2.0, n).offset(-radius, m3d.JoinType.Round, 2.0, n)
+
+
+def chamfer_rect(x0: float, y0: float, x1: float, y1: float, c: float) -> CrossSection:
+    """A rectangle with 45° chamfers of leg `c` at its four corners."""
+    c = min(c, 0.45 * (x1 - x0), 0.45 * (y1 - y0))
+    return polygon([(x0 + c, y0), (x1 - c, y0), (x1, y0 + c), (x1, y1 - c), (x1 - c, y1), (x0 + c, y1),
+                    (x0, y1 - c), (x0, y0 + c)])
+
+
+# ---------------------------------------------------------------- extrusion into a plane
+
+#: Maps cross-section (X, Y) and extrusion Z into a part frame where the sketch plane is x-z and
+#: the extrusion runs along -y: part (x, y, z) = (X, -Z, Y).
+XZ_T_SKETCH = rot_x(math.pi / 2)
+#: Sketch plane y-z, extrusion along x: part (x, y, z) = (Z, X, Y).
+YZ_T_SKETCH = np.array([[0.0, 0, 1, 0], [1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 0, 1]])
+
+
+def extrude_xz(section: CrossSection, y0: float, y1: float) -> Manifold:
+    """Extrude a sketch drawn in the part's x-z plane (X = x, Y = z) over y in [y0, y1]."""
+    solid = section.extrude(y1 - y0)
+    return apply(solid, translation(0.0, y1, 0.0) @ XZ_T_SKETCH)
+
+
+def extrude_yz(section: CrossSection, x0: float, x1: float) -> Manifold:
+    """Extrude a sketch drawn in the part's y-z plane (X = y, Y = z) over x in [x0, x1]."""
+    solid = section.extrude(x1 - x0)
+    return apply(solid, translation(x0, 0.0, 0.0) @ YZ_T_SKETCH)
+
+
+def extrude_xy(section: CrossSection, z0: float, z1: float) -> Manifold:
+    """Extrude a sketch drawn in the x-y plane over z in [z0, z1]."""
+    return section.extrude(z1 - z0).translate((0.0, 0.0, z0))
+
+
+def box(x0: float, y0: float, z0: float, x1: float, y1: float, z1: float) -> Manifold:
+    return Manifold.cube((x1 - x0, y1 - y0, z1 - z0)).translate((x0, y0, z0))
+
+
+def cylinder_y(cx: float, cz: float, radius: float, y0: float, y1: float, resolution: str) -> Manifold:
+    """A cylinder on an axis parallel to y through (cx, cz), spanning y in [y0, y1]."""
+    solid = Manifold.cylinder(y1 - y0, radius, -1.0, segments(radius, resolution))
+    return apply(solid, translation(cx, y1, cz) @ rot_x(math.pi / 2))
+
+
+def cylinder_z(cx: float, cy: float, radius: float, z0: float, z1: float, resolution: str,
+               radius_top: float | None = None) -> Manifold:
+    """A cylinder (or cone frustum with `radius_top`) on a vertical axis through (cx, cy)."""
+    top = radius if radius_top is None else radius_top
+    solid = Manifold.cylinder(z1 - z0, radius, top, segments(max(radius, top), resolution))
+    return solid.translate((cx, cy, z0))
+
+
+def capsule(a: Sequence[float], b: Sequence[float], radius: float, resolution: str) -> Manifold:
+    """The convex hull of two spheres: a round channel from point a to point b."""
+    n = segments(radius, resolution)
+    s = Manifold.sphere(radius, n)
+    return Manifold.batch_hull([s.translate(tuple(map(float, a))), s.translate(tuple(map(float, b)))])
+
+
+def union(solids: Sequence[Manifold]) -> Manifold:
+    solids = [s for s in solids if not s.is_empty()]
+    if not solids:
+        return Manifold()
+    return solids[0] if len(solids) == 1 else Manifold.batch_boolean(list(solids), m3d.OpType.Add)
+
+
+def subtract(base: Manifold, cutters: Sequence[Manifold]) -> Manifold:
+    cutters = [c for c in cutters if not c.is_empty()]
+    if not cutters:
+        return base
+    return Manifold.batch_boolean([base, *cutters], m3d.OpType.Subtract)
+
+
+# ---------------------------------------------------------------- boundary to trimesh
+
+
+def checked(solid: Manifold, part: str) -> Manifold:
+    """Return the solid or raise a GeometryError naming the part and manifold3d's status."""
+    status = solid.status()
+    if status != m3d.Error.NoError:
+        raise GeometryError(f"part {part!r} is not a valid solid: manifold3d status {status.name}")
+    if solid.is_empty():
+        raise GeometryError(f"part {part!r} came out empty: its features remove all material")
+    return solid
+
+
+def to_trimesh(solid: Manifold) -> trimesh.Trimesh:
+    """The solid as a trimesh (mm), vertices shared as manifold3d gives them."""
+    mesh = solid.to_mesh()
+    verts = np.asarray(mesh.vert_properties, dtype=float)[:, :3]
+    faces = np.asarray(mesh.tri_verts, dtype=np.int64)
+    return trimesh.Trimesh(vertices=verts, faces=faces, process=False)
+
+
+def from_trimesh(mesh: trimesh.Trimesh) -> Manifold:
+    """A watertight trimesh as a manifold (for posed copies and collision tests)."""
+    m = m3d.Mesh(vert_properties=np.asarray(mesh.vertices, dtype=np.float32),
+                 tri_verts=np.asarray(mesh.faces, dtype=np.uint32))
+    return Manifold(m)
