@@ -32,7 +32,7 @@ from studio.design import (
     load_design,
     write_atomic,
 )
-from studio.errors import DesignError, JobCancelled, StudioError
+from studio.errors import DesignError, JobCancelled, ObjectError, StudioError
 from studio.planar import FingerGeometry, PlanarClosing, close_against_outline
 
 #: Environment variable that overrides where designs are autosaved and saved by name.
@@ -43,6 +43,9 @@ AUTOSAVE_NAME = "_autosave"
 
 #: Largest object mesh a user may upload.
 MAX_UPLOAD_BYTES = 25 * 1024 * 1024
+
+#: The object a new tab starts with: the paper's hard case, an empty PET bottle.
+DEFAULT_OBJECT = "pet_bottle_500ml_empty"
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9 _.-]{0,63}$")
 
@@ -113,7 +116,7 @@ class DesignStore:
 
 INSTANCES: dict[str, str] = {
     "palm": "palm",
-    **{f"finger_{i}/{p}": p for i in (0, 1) for p in ("knuckle", "proximal", "distal")},
+    **{f"finger_{i}_{p}": p for i in (0, 1) for p in ("knuckle", "proximal", "distal")},
 }
 
 
@@ -153,10 +156,59 @@ def _assemble(design: GripperDesign, q_rad: np.ndarray, carriage_mm: np.ndarray,
         g = FingerGeometry.from_design(design, i)
         j1, j2, _ = g.joints(q_rad[i])
         phi1, phi2 = float(q_rad[i][0]), float(q_rad[i][0] + q_rad[i][1])
-        poses[f"finger_{i}/knuckle"] = _pose(g.base_x_mm, 0.0, 0.0)
-        poses[f"finger_{i}/proximal"] = _pose(float(j1[0]), float(j1[1]), -g.side * phi1)
-        poses[f"finger_{i}/distal"] = _pose(float(j2[0]), float(j2[1]), -g.side * phi2)
+        poses[f"finger_{i}_knuckle"] = _pose(g.base_x_mm, 0.0, 0.0)
+        poses[f"finger_{i}_proximal"] = _pose(float(j1[0]), float(j1[1]), -g.side * phi1)
+        poses[f"finger_{i}_distal"] = _pose(float(j2[0]), float(j2[1]), -g.side * phi2)
     return poses
+
+
+# ---------------------------------------------------------------- scene layout
+
+
+@dataclass(frozen=True, eq=False)
+class Layout:
+    """Where the simulation would put the gripper and the object at the start of a trial (mm, world).
+
+    World z is up and the table is z = 0, as in `studio.sim`. The object mesh is in the frame of
+    the object as placed (a tall bottle is laid on its side), the frame the replay poses refer to.
+    """
+
+    world_T_gripper: np.ndarray
+    object_name: str | None
+    object_mesh: trimesh.Trimesh | None
+    world_T_object: np.ndarray | None
+
+
+def _translation(xyz: Any) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, 3] = xyz
+    return T
+
+
+def _placement(design: GripperDesign, obj: Any | None) -> Layout:
+    """The start of `studio.sim.trial.Scene` without physics: its placement rule, no jitter."""
+    from studio.sim import trial as sim_trial  # pybullet only when a layout is asked for
+
+    down = trimesh.transformations.quaternion_matrix(sim_trial.DOWN_WXYZ)
+    finger_mm = design.knuckle_length_mm + design.proximal_length_mm + design.distal_length_mm
+    table_mm = sim_trial.TABLE_CLEARANCE_M * 1000
+    if obj is None:
+        return Layout(_translation((0.0, 0.0, finger_mm + table_mm)) @ down, None, None, None)
+    placed = sim_trial.placed_object(obj)
+    b = np.asarray(placed.mesh.bounds)
+    ext = b[1] - b[0]
+    yaw = 0.0 if ext[0] <= ext[1] else math.pi / 2
+    centre = 0.5 * (b[0] + b[1])
+    rz = trimesh.transformations.rotation_matrix(yaw, (0.0, 0.0, 1.0))
+    off = rz[:3, :3] @ np.array([centre[0], centre[1], 0.0])
+    world_T_object = _translation((-off[0], -off[1], -b[0][2] + 0.2)) @ rz
+    width_x = float(ext[0] if yaw == 0.0 else ext[1])
+    gap_mm = design.palm_width_mm - design.link_thickness_mm
+    if width_x > gap_mm - 2 * sim_trial.FINGER_GAP_MARGIN_M * 1000:
+        palm_mm = float(ext[2]) + finger_mm + table_mm
+    else:
+        palm_mm = max(finger_mm + table_mm, float(ext[2]) + sim_trial.PALM_CLEARANCE_M * 1000)
+    return Layout(_translation((0.0, 0.0, palm_mm)) @ down, obj.name, placed.mesh, world_T_object)
 
 
 # ---------------------------------------------------------------- session
@@ -202,6 +254,9 @@ class Session:
         self._closing: OrderedDict[GripperDesign, PlanarClosing] = OrderedDict()
         self._derived: OrderedDict[GripperDesign, dict[str, Any]] = OrderedDict()
         self.preview_fraction = 0.0
+        self._object_name: str | None = DEFAULT_OBJECT
+        self._uploaded: dict[str, Any] = {}
+        self._layout: OrderedDict[tuple[GripperDesign, str | None], Layout] = OrderedDict()
 
     # ------------------------------------------------------------ design and history
 
@@ -372,6 +427,50 @@ class Session:
         """gripper_T_instance (4x4, mm) of every instance at a closing fraction (see `preview_state`)."""
         q, carriage, spool = self.preview_state(fraction)
         return _assemble(self._design, q, carriage, spool)
+
+    # ------------------------------------------------------------ objects
+
+    def object_names(self) -> list[str]:
+        """The library's objects, then the meshes uploaded in this session."""
+        from objects.library import object_names
+
+        return object_names() + [n for n in self._uploaded if n not in object_names()]
+
+    @property
+    def object_name(self) -> str | None:
+        return self._object_name
+
+    @property
+    def current_object(self) -> Any | None:
+        """The selected HouseholdObject (library or uploaded), or None for free air."""
+        if self._object_name is None:
+            return None
+        if self._object_name in self._uploaded:
+            return self._uploaded[self._object_name]
+        from objects.library import get_object
+
+        return get_object(self._object_name)
+
+    def select_object(self, name: str | None) -> Any | None:
+        """Select a library or uploaded object by name (None: no object); ObjectError lists the names."""
+        if name is not None and name not in self._uploaded:
+            from objects.library import get_object
+
+            try:
+                get_object(name)
+            except ObjectError as exc:
+                uploaded = f" Uploaded: {', '.join(self._uploaded)}" if self._uploaded else ""
+                raise ObjectError(f"{exc}{uploaded}") from None
+        self._object_name = name
+        return self.current_object
+
+    def layout(self) -> Layout:
+        """Gripper and object poses at the start of a trial, for the current design and object; cached."""
+        key = (self._design, self._object_name)
+        if key not in self._layout:
+            self._layout[key] = _placement(self._design, self.current_object)
+            _trim(self._layout, 8)
+        return self._layout[key]
 
     # ------------------------------------------------------------ readouts
 

@@ -73,7 +73,7 @@ def _open(browser, app: StudioApp):
         time.sleep(0.02)
     tab = app.tabs[(set(app.tabs) - before).pop()]
     tab.worker.wait_idle()
-    page.wait_for_function(f"() => ({MESH_LENGTH_JS})('/gripper/finger_0/proximal') !== null", timeout=60_000)
+    page.wait_for_function(f"() => ({MESH_LENGTH_JS})('/gripper/finger_0_proximal') !== null", timeout=60_000)
     return page, tab
 
 
@@ -96,7 +96,7 @@ def test_the_page_connects_and_shows_the_generated_panels_and_the_readout(browse
         for group in ("Links", "Pulleys & springs", "Motor & tendon", "Mechanism", "Print"):
             assert page.get_by_text(group, exact=True).count() >= 1
         page.get_by_text("pulley ratio").first.wait_for(timeout=30_000)
-        assert _mesh_length_mm(page, "/gripper/finger_0/proximal") == pytest.approx(58.4, abs=0.2)
+        assert _mesh_length_mm(page, "/gripper/finger_0_proximal") == pytest.approx(58.4, abs=0.2)
     finally:
         page.close()
 
@@ -109,11 +109,11 @@ def test_a_slider_moved_in_the_browser_changes_the_rendered_mesh(browser, app):
         box.press("Control+a")
         box.fill("71")
         box.press("Enter")
-        _wait_mesh_length(page, "/gripper/finger_0/proximal", 71.0)
+        _wait_mesh_length(page, "/gripper/finger_0_proximal", 71.0)
         thumb = _slider_row(page, "Proximal length").get_by_role("slider")
         thumb.focus()
         thumb.press("ArrowRight")
-        _wait_mesh_length(page, "/gripper/finger_0/proximal", 71.1)
+        _wait_mesh_length(page, "/gripper/finger_0_proximal", 71.1)
         assert tab.session.design.proximal_length_mm == pytest.approx(71.1)
     finally:
         page.close()
@@ -146,9 +146,9 @@ def test_two_tabs_stay_independent(browser, app):
         box.press("Control+a")
         box.fill("28")
         box.press("Enter")
-        _wait_mesh_length(page_a, "/gripper/finger_0/distal", 28.0)
+        _wait_mesh_length(page_a, "/gripper/finger_0_distal", 28.0)
         page_b.wait_for_timeout(500)
-        assert _mesh_length_mm(page_b, "/gripper/finger_0/distal") == pytest.approx(start, abs=0.2)
+        assert _mesh_length_mm(page_b, "/gripper/finger_0_distal") == pytest.approx(start, abs=0.2)
         other = _slider_row(page_b, "Distal length").locator("input:not([type='hidden'])")
         assert float(other.input_value()) == pytest.approx(start)
         assert tab_b.session.design.distal_length_mm == start

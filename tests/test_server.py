@@ -58,7 +58,7 @@ def _vertex_updates(c: HeadlessClient, node: str) -> list[np.ndarray]:
 
 def test_assigning_a_slider_value_changes_the_session_and_the_mesh_node(app, client):
     tab = _tab(app)
-    node = tab.view.nodes["finger_0/proximal"]
+    node = tab.view.gripper.nodes["finger_0_proximal"]
     before = np.ptp(node.vertices[:, 2])
     tab.fields["proximal_length_mm"].value = 70.0
     tab.worker.wait_idle()
@@ -68,10 +68,10 @@ def test_assigning_a_slider_value_changes_the_session_and_the_mesh_node(app, cli
 
 def test_a_slider_moved_by_the_client_sends_the_new_mesh_at_once(app, client):
     tab = _tab(app)
-    n0 = len(_vertex_updates(client, "/gripper/finger_1/proximal"))
+    n0 = len(_vertex_updates(client, "/gripper/finger_1_proximal"))
     client.set_value(SLIDER, 72.0)
-    client.wait_for(lambda: len(_vertex_updates(client, "/gripper/finger_1/proximal")) > n0)
-    v = _vertex_updates(client, "/gripper/finger_1/proximal")[-1]
+    client.wait_for(lambda: len(_vertex_updates(client, "/gripper/finger_1_proximal")) > n0)
+    v = _vertex_updates(client, "/gripper/finger_1_proximal")[-1]
     assert np.ptp(v[:, 2]) * 1000 == pytest.approx(72.0, abs=0.1)
     assert tab.stats.draft_rebuilds >= 1
 
@@ -113,7 +113,7 @@ def test_the_preview_slider_turns_the_distal_links(app, client):
     tab = _tab(app)
     tab.preview.value = 1.0
     tab.worker.wait_idle()
-    wxyz = tab.view.nodes["finger_0/distal"].wxyz
+    wxyz = tab.view.gripper.nodes["finger_0_distal"].wxyz
     angle = 2 * np.degrees(np.arccos(min(1.0, abs(float(wxyz[0])))))
     assert angle == pytest.approx(np.degrees(tab.session.closing().final_q_rad[0].sum()), abs=0.5)
 

@@ -102,3 +102,48 @@ class MeshGroup:
             node.remove()
         self.nodes.clear()
         self._mesh_of.clear()
+
+
+class StudioView:
+    """A tab's 3-D view: the gripper posed for the preview and the object on the table, in the
+    simulation's world frame (z up, table z = 0), and a replay group for trajectories."""
+
+    def __init__(self, scene: viser.SceneApi) -> None:
+        self.scene = scene
+        self.gripper_frame = scene.add_frame("/gripper", show_axes=False)
+        self.gripper = MeshGroup(scene, "/gripper")
+        self.replay = MeshGroup(scene, "/replay")
+        self.object_node: viser.MeshHandle | None = None
+        self._object_mesh_id: int | None = None
+
+    def set_layout(self, world_T_gripper_mm: np.ndarray, object_mesh: trimesh.Trimesh | None,
+                   world_T_object_mm: np.ndarray | None) -> None:
+        """Pose the gripper's root frame and show (or hide) the object where a trial would start."""
+        wxyz, pos = pose_to_viser(world_T_gripper_mm)
+        self.gripper_frame.wxyz = wxyz
+        self.gripper_frame.position = pos
+        if object_mesh is None or world_T_object_mm is None:
+            if self.object_node is not None:
+                self.object_node.remove()
+                self.object_node, self._object_mesh_id = None, None
+            return
+        wxyz, pos = pose_to_viser(world_T_object_mm)
+        if self._object_mesh_id != id(object_mesh) or self.object_node is None:
+            if self.object_node is not None:
+                self.object_node.remove()
+            self.object_node = self.scene.add_mesh_simple(
+                "/object", np.asarray(object_mesh.vertices, dtype=np.float32) * np.float32(MM_TO_M),
+                np.asarray(object_mesh.faces, dtype=np.uint32), color=OBJECT_COLOR, flat_shading=False,
+                opacity=0.85, wxyz=wxyz, position=pos)
+            self._object_mesh_id = id(object_mesh)
+        else:
+            self.object_node.wxyz = wxyz
+            self.object_node.position = pos
+
+    def show_design(self, visible: bool) -> None:
+        """Design mode (preview gripper and object) or replay mode."""
+        self.gripper_frame.visible = visible
+        self.gripper.set_visible(visible)
+        if self.object_node is not None:
+            self.object_node.visible = visible
+        self.replay.set_visible(not visible)

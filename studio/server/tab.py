@@ -19,7 +19,7 @@ import viser
 
 from studio.errors import DesignError, JobCancelled, StudioError
 from studio.server.panels import build_design_panels, sync_panels
-from studio.server.scene import MeshGroup
+from studio.server.scene import StudioView
 from studio.server.worker import SessionWorker
 from studio.session import Change, DesignStore, Session
 
@@ -72,7 +72,7 @@ class StudioTab:
         self._pending_since: float | None = None
         self._settle_timer: threading.Timer | None = None
         self._closed = False
-        self.view = MeshGroup(client.scene, "/gripper")
+        self.view = StudioView(client.scene)
         self._build_gui()
         for notice in self.session.notices:
             self.notify("Design not restored", notice, color="yellow")
@@ -169,9 +169,11 @@ class StudioTab:
     def _rebuild(self, resolution: str) -> None:
         parts = self.session.parts(resolution)
         poses = self.session.preview_poses(self.preview.value)
+        layout = self.session.layout()
         with self.client.atomic():
-            self.view.set_meshes(parts, self.session.instances)
-            self.view.set_poses(poses)
+            self.view.gripper.set_meshes(parts, self.session.instances)
+            self.view.gripper.set_poses(poses)
+            self.view.set_layout(layout.world_T_gripper, layout.object_mesh, layout.world_T_object)
         self.client.flush()
         if resolution == "draft":
             self.stats.draft_rebuilds += 1
@@ -189,7 +191,7 @@ class StudioTab:
     def _show_preview(self) -> None:
         poses = self.session.preview_poses(self.preview.value)
         with self.client.atomic():
-            self.view.set_poses(poses)
+            self.view.gripper.set_poses(poses)
 
     def _update_readout(self) -> None:
         self.readout.content = self.session.readout_text()

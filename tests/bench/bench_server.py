@@ -23,7 +23,7 @@ from viser_client import HeadlessClient  # noqa: E402
 
 from studio.server.app import StudioApp  # noqa: E402
 
-NODE = "/gripper/finger_0/proximal"
+NODE = "/gripper/finger_0_proximal"
 
 
 def main() -> None:
