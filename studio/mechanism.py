@@ -144,23 +144,27 @@ class FingerMechanism:
         `u_mm` is the tendon length the motor has wound. Every element is a linear spring that goes
         slack instead of pushing; the floating pulley and the knot are massless and settle at once.
         """
+        f, tau1, tau2 = self.branch_tensions_scalar(float(u_mm), float(q_rad[0]), float(q_rad[1]))
+        return f, np.array([tau1, tau2])
+
+    def branch_tensions_scalar(self, u_mm: float, q1: float, q2: float) -> tuple[float, float, float]:
+        """`branch_tensions` on plain floats, (f_n, tau1_nmm, tau2_nmm): the simulation calls it every step."""
         kt = self.tendon_stiffness_n_per_mm
         r1, r2, r12 = self.r1_mm, self.r2_mm, self.r12_mm
-        q1, q2 = float(q_rad[0]), float(q_rad[1])
         if self.name == "movable_pulley":
             f = kt * max(u_mm - 0.5 * (r1 * q1 + r2 * q2), 0.0)
-            return f, np.array([r1 * f / 2, r2 * f / 2])
+            return f, r1 * f / 2, r2 * f / 2
         if self.name == "sequential":
             f = kt * max(u_mm - (r1 * q1 + r2 * q2), 0.0)
-            return f, np.array([r1 * f, r2 * f])
+            return f, r1 * f, r2 * f
         kb = _BRANCH_STIFFNESS_RATIO * kt
         k_b1 = kb if self.name == "coupled" else 1.0 / (1.0 / kb + 1.0 / self.spring_tendon_n_per_mm)
-        s = np.array([r1 * q1, r12 * q1 + r2 * q2])  # take-up of each branch
-        kbr = np.array([k_b1, kb])
-        y = _knot_position(u_mm, kt, s, kbr)
-        fb = kbr * np.maximum(y - s, 0.0)
+        s1, s2 = r1 * q1, r12 * q1 + r2 * q2  # take-up of each branch
+        y = _knot_position(u_mm, kt, s1, s2, k_b1, kb)
+        fb1 = k_b1 * max(y - s1, 0.0)
+        fb2 = kb * max(y - s2, 0.0)
         f = kt * max(u_mm - y, 0.0)
-        return f, np.array([r1 * fb[0] + r12 * fb[1], r2 * fb[1]])
+        return f, r1 * fb1 + r12 * fb2, r2 * fb2
 
     # ---------------------------------------------------------------- quasi-static closing law
 
@@ -297,15 +301,19 @@ def _flags(mask: np.ndarray) -> tuple[bool, bool]:
     return (bool(mask[0]), bool(mask[1]))
 
 
-def _knot_position(u: float, kt: float, s: np.ndarray, kb: np.ndarray) -> float:
-    """Position of a massless knot pulled by the motor tendon and held by slack-able branches."""
-    order = np.argsort(s)
-    for n_taut in (2, 1):
-        idx = order[:n_taut]
-        y = (kt * u + float(np.dot(kb[idx], s[idx]))) / (kt + float(kb[idx].sum()))
-        if np.all(y >= s[idx]) and (n_taut == 2 or y <= s[order[1]]):
-            return y
-    return u
+def _knot_position(u: float, kt: float, s1: float, s2: float, k1: float, k2: float) -> float:
+    """Position of a massless knot pulled by the motor tendon (kt) and held by two slack-able branches.
+
+    Branch i becomes taut once the knot passes its take-up s_i; the balance
+    kt (u - y) = sum k_i (y - s_i)+ is piecewise linear in y and has one solution.
+    """
+    (s_lo, k_lo), (s_hi, k_hi) = sorted(((s1, k1), (s2, k2)), key=lambda sk: sk[0])
+    if u <= s_lo:
+        return u
+    y = (kt * u + k_lo * s_lo) / (kt + k_lo)
+    if y <= s_hi:
+        return y
+    return (kt * u + k_lo * s_lo + k_hi * s_hi) / (kt + k_lo + k_hi)
 
 
 # ---------------------------------------------------------------- actuator

@@ -1,0 +1,638 @@
+"""Physics trials (close, lift, pick_place) of a design on an object; SI units, world z up, table z = 0.
+
+The gripper comes from the CAD URDF; its finger joints are torque-driven each step by the
+actuation model (motor + tendon network + springs + damping), never position-scripted; the
+object is a rigid body from its convex collision pieces with its own mass and inertia. The
+outcome is decided from contacts and object motion after the fact, with the same rules for
+every mechanism and object.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from studio.design import MECHANISMS, GripperDesign
+from studio.errors import JobCancelled, SimulationError
+from studio.sensors import HallEncoder
+from studio.sim import world as pbw
+from studio.sim.actuation import FingerDrive
+from studio.sim.trajectory import Trajectory
+
+TRIALS = ("close", "lift", "pick_place")
+
+#: Replay sampling period (the studio animates at this rate).
+RECORD_PERIOD_S = 0.01
+#: Gripper pointing down: its +z (finger direction) along world -z, its x along world x.
+DOWN_WXYZ = (0.0, 1.0, 0.0, 0.0)
+#: Open fingertips stay this far above the table; the palm stays this far above the object.
+TABLE_CLEARANCE_M = 0.008
+PALM_CLEARANCE_M = 0.005
+#: An object narrower than the open fingers' gap minus twice this margin starts between them.
+FINGER_GAP_MARGIN_M = 0.002
+#: The object settles on the table this long before the motor starts.
+SETTLE_S = 0.2
+#: A link is "in contact" above this summed normal force.
+CONTACT_FORCE_N = 0.05
+#: Closing has stalled when both spools turn slower than this fraction of no-load speed while
+#: the tendon force is at least STALL_FORCE_RATIO of the maximum, for STALL_HOLD_S.
+STALL_SPEED_RATIO = 0.01
+STALL_FORCE_RATIO = 0.95
+STALL_HOLD_S = 0.05
+#: Lift and shake profile.
+LIFT_HEIGHT_M = 0.10
+LIFT_S = 0.6
+SHAKE_AMPLITUDE_M = 0.015
+SHAKE_HZ = 2.0
+SHAKE_S = 1.0
+HOLD_S = 0.3
+#: The mount (fixed constraint) of the gripper base.
+MOUNT_MAX_FORCE_N = 500.0
+#: Divergence limits.
+JOINT_LIMIT_SLACK_RAD = 0.35
+MAX_JOINT_SPEED_RAD_S = 200.0
+MAX_SPOOL_SPEED_RATIO = 10.0
+#: Seeded placement jitter of the object (1 sigma).
+PLACEMENT_JITTER_M = 0.001
+YAW_JITTER_RAD = math.radians(1.0)
+
+ProgressFn = Callable[[float], None]
+CancelFn = Callable[[], bool]
+
+_LINKS = ("proximal", "distal")
+
+
+# ---------------------------------------------------------------- object adapter
+
+
+@dataclass(frozen=True)
+class ObjectModel:
+    """What the simulation needs of a household object, in SI units in the object's frame."""
+
+    name: str
+    pieces_m: list[np.ndarray]
+    mass_kg: float
+    com_m: np.ndarray
+    inertia_kg_m2: np.ndarray
+    friction_ratio: float
+
+    @classmethod
+    def from_object(cls, obj: Any) -> ObjectModel:
+        pieces = []
+        for piece in obj.collision_pieces():
+            verts = np.asarray(getattr(piece, "vertices", piece), dtype=float)
+            pieces.append(verts * 1e-3)
+        return cls(
+            name=str(getattr(obj, "name", "object")),
+            pieces_m=pieces,
+            mass_kg=float(obj.mass_g) * 1e-3,
+            com_m=np.asarray(obj.center_of_mass_mm, dtype=float) * 1e-3,
+            inertia_kg_m2=np.asarray(obj.inertia_kg_m2, dtype=float),
+            friction_ratio=float(obj.friction_ratio),
+        )
+
+    def bounds_m(self) -> np.ndarray:
+        v = np.concatenate(self.pieces_m)
+        return np.stack([v.min(axis=0), v.max(axis=0)])
+
+
+def placed_object(obj: Any) -> Any:
+    """The pose in which an object is put on the table for a top-down grasp.
+
+    An object with a long axis (a bottle, a can, a box) that stands taller than 1.5x its narrower
+    footprint side is laid on its side, long axis along the joint axes: the paper's hard case of
+    a bottle lying across the fingers. Every other object stands as the library gives it. The same
+    rule applies to every object.
+    """
+    if getattr(obj, "long_axis", None) is None or getattr(obj, "pose", "upright") != "upright":
+        return obj
+    b = ObjectModel.from_object(obj).bounds_m()
+    ext = b[1] - b[0]
+    if ext[2] > 1.5 * min(ext[0], ext[1]):
+        return obj.laid_on_side()
+    return obj
+
+
+# ---------------------------------------------------------------- scene
+
+
+@dataclass
+class _Recorder:
+    names: list[str]
+    t: list[float] = field(default_factory=list)
+    pos: list[np.ndarray] = field(default_factory=list)
+    quat: list[np.ndarray] = field(default_factory=list)
+    q: list[np.ndarray] = field(default_factory=list)
+    force: list[tuple[float, float]] = field(default_factory=list)
+    carriage: list[tuple[float, float]] = field(default_factory=list)
+    speed: list[tuple[float, float]] = field(default_factory=list)
+    current: list[tuple[float, float]] = field(default_factory=list)
+    cforce: list[np.ndarray] = field(default_factory=list)
+    cpoint: list[np.ndarray] = field(default_factory=list)
+    palm_force: list[float] = field(default_factory=list)
+
+
+class Scene:
+    """A world with the gripper on a movable mount (or an arm), the object on the table.
+
+    Args:
+        design: the gripper design.
+        obj: a HouseholdObject (library or imported), or None for free-air trials.
+        mechanism: tendon network (default: the design's).
+        seed: seeds the object's placement jitter and the sensor noise.
+        gripper_pose: (position_m, wxyz) of the palm frame; default above the object, pointing down.
+        jitter: whether to jitter the object's placement.
+    """
+
+    def __init__(self, design: GripperDesign, obj: Any | None, *, mechanism: str | None = None, seed: int = 0,
+                 gripper_pose: tuple[Sequence[float], Sequence[float]] | None = None,
+                 object_xy_m: Sequence[float] = (0.0, 0.0), jitter: bool = True,
+                 time_step_s: float = pbw.TIME_STEP_S, solver_iterations: int = pbw.SOLVER_ITERATIONS) -> None:
+        self.design = design
+        self.mechanism = mechanism or design.mechanism
+        if self.mechanism not in MECHANISMS:
+            raise SimulationError(f"mechanism {self.mechanism!r} is unknown; choose one of: {', '.join(MECHANISMS)}")
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.world = pbw.World(time_step_s, solver_iterations)
+        self.dt = self.world.time_step_s
+        self.t = 0.0
+        self.steps = 0
+        w = self.world
+        c = w.client
+        # ---- object
+        self.object_model: ObjectModel | None = None
+        self.object_id = -1
+        obj_top = 0.0
+        obj_width_x = 0.0
+        if obj is not None:
+            self.object_model = om = ObjectModel.from_object(placed_object(obj))
+            b = om.bounds_m()
+            ext = b[1] - b[0]
+            yaw_is_zero = ext[0] <= ext[1]
+            yaw = 0.0 if yaw_is_zero else math.pi / 2  # longest footprint side along the joint axes
+            jx, jy, jyaw = (self.rng.normal(0.0, 1.0, 3) * (PLACEMENT_JITTER_M, PLACEMENT_JITTER_M, YAW_JITTER_RAD)
+                            if jitter else (0.0, 0.0, 0.0))
+            yaw += jyaw
+            centre = 0.5 * (b[0] + b[1])
+            cy, sy = math.cos(yaw), math.sin(yaw)
+            # put the footprint centre at the requested xy, the lowest point 0.2 mm above the table
+            off = np.array([cy * centre[0] - sy * centre[1], sy * centre[0] + cy * centre[1]])
+            pos = (object_xy_m[0] + jx - off[0], object_xy_m[1] + jy - off[1], -b[0][2] + 2e-4)
+            wxyz = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+            self.object_id = w.add_convex_body(om.pieces_m, om.mass_kg, om.com_m, om.inertia_kg_m2, pos, wxyz)
+            w.set_friction(self.object_id, [-1], om.friction_ratio)
+            obj_top = float(ext[2])
+            obj_width_x = float(ext[0] if yaw_is_zero else ext[1])
+            self.object_xy = (float(object_xy_m[0]), float(object_xy_m[1]))
+        else:
+            self.object_xy = (float(object_xy_m[0]), float(object_xy_m[1]))
+        # ---- gripper
+        finger_m = (design.knuckle_length_mm + design.proximal_length_mm + design.distal_length_mm) * 1e-3
+        gap_m = (design.palm_width_mm - design.link_thickness_mm) * 1e-3
+        if obj_width_x > gap_m - 2 * FINGER_GAP_MARGIN_M:
+            # the open fingers cannot straddle it: start with the fingertips above its top
+            self.palm_height_m = obj_top + finger_m + TABLE_CLEARANCE_M
+        else:
+            self.palm_height_m = max(finger_m + TABLE_CLEARANCE_M, obj_top + PALM_CLEARANCE_M)
+        if gripper_pose is None:
+            gripper_pose = ((self.object_xy[0], self.object_xy[1], self.palm_height_m), DOWN_WXYZ)
+        self.mount_pos = np.array(gripper_pose[0], dtype=float)
+        self.mount_wxyz = tuple(float(v) for v in gripper_pose[1])
+        urdf = pbw.gripper_urdf(design)
+        self.gripper_id = g = w.load_urdf(urdf, self.mount_pos, self.mount_wxyz, self_collision=True)
+        joints, links, limits = w.joint_table(g)
+        self.body_names: list[str] = ["palm"]
+        self.body_links: list[int] = [links["palm"]] if "palm" in links else [-1]
+        self.finger_joints: list[int] = []
+        self.drive_joints: list[int] = []
+        self.link_role: dict[int, tuple[int, int]] = {}
+        self.palm_links: set[int] = {-1}
+        for i in range(2):
+            for role in pbw.GRIPPER_LINK_ROLES:
+                name = f"finger_{i}_{role}"
+                if name not in links:
+                    raise SimulationError(f"the gripper URDF {str(urdf)!r} has no link {name!r}")
+                self.body_names.append(name)
+                self.body_links.append(links[name])
+            for j, jn in enumerate(pbw.FINGER_JOINTS):
+                idx = joints[f"finger_{i}_{jn}"]
+                self.finger_joints.append(idx)
+                self.link_role[links[f"finger_{i}_{_LINKS[j]}"]] = (i, j)
+            self.palm_links.add(links[f"finger_{i}_knuckle"])
+            self.drive_joints += [joints[f"finger_{i}_carriage_joint"], joints[f"finger_{i}_spool_joint"]]
+        self.joint_upper = [limits[j][1] for j in self.finger_joints]
+        self._self_collision_fingers_only(links)
+        w.disable_motors(g, self.finger_joints)
+        w.set_friction(g, [-1, *range(c.getNumJoints(g))], design.finger_friction_ratio)
+        self.mount = w.add_fixed_anchor(g, self.mount_pos, self.mount_wxyz, MOUNT_MAX_FORCE_N)
+        self.drives = [FingerDrive(design, self.mechanism, self.dt) for _ in range(2)]
+        for d in self.drives:
+            d.command = 0.0
+        self.encoder = HallEncoder.from_design(design)
+        self.extra_bodies: list[tuple[str, int, int]] = []  # (name, body, link) recorded too (arm)
+        # ---- per-step state
+        self.q_full: list[float] = []
+        self.t_full: list[float] = []
+        self.first_t = np.full((2, 2), np.nan)
+        self.first_p = np.full((2, 2, 3), np.nan)
+        self.on_step: Callable[[Scene], None] | None = None
+        self.rec: _Recorder | None = None
+        self.max_limit_violation_rad = 0.0
+        self._last_contacts: tuple[Any, ...] = ()
+        self._spool_history: list[tuple[float, tuple[float, ...]]] = []
+
+    # ---------------------------------------------------------------- setup helpers
+
+    def _self_collision_fingers_only(self, links: dict[str, int]) -> None:
+        """Only the two fingers' phalanges collide with each other; every other link pair is filtered."""
+        w, g = self.world, self.gripper_id
+        all_links = sorted(set(links.values()))
+        phalanges = {0: {links["finger_0_proximal"], links["finger_0_distal"]},
+                     1: {links["finger_1_proximal"], links["finger_1_distal"]}}
+        for a_i, a in enumerate(all_links):
+            for b in all_links[a_i + 1:]:
+                if (a in phalanges[0] and b in phalanges[1]) or (a in phalanges[1] and b in phalanges[0]):
+                    continue
+                w.disable_collision(g, a, g, b)
+
+    def close_world(self) -> None:
+        self.world.close()
+
+    # ---------------------------------------------------------------- the loop
+
+    def run(self, duration_s: float, *, stop: Callable[[Scene], bool] | None = None,
+            progress: Callable[[float], None] | None = None, cancel: CancelFn | None = None) -> None:
+        """Advance the physics for up to `duration_s` (or until `stop` says so at a record instant)."""
+        c = self.world.client
+        g = self.gripper_id
+        fj = self.finger_joints
+        get_states = c.getJointStates
+        set_control = c.setJointMotorControlArray
+        step = c.stepSimulation
+        get_contacts = c.getContactPoints
+        torque_mode = pbw.TORQUE_CONTROL
+        d0, d1 = self.drives
+        obj = self.object_id
+        dt = self.dt
+        n = int(round(duration_s / dt))
+        rec_every = int(round(RECORD_PERIOD_S / dt))
+        qf, tf = self.q_full, self.t_full
+        need_first = obj >= 0 and bool(np.isnan(self.first_t).any())
+        on_step = self.on_step
+        for k in range(n):
+            js = get_states(g, fj)
+            a, b, cc, dd = js[0], js[1], js[2], js[3]
+            t1, t2 = d0.step(a[0], b[0], a[1], b[1])
+            t3, t4 = d1.step(cc[0], dd[0], cc[1], dd[1])
+            set_control(g, fj, torque_mode, forces=(t1, t2, t3, t4))
+            if on_step is not None:
+                on_step(self)
+            step()
+            self.steps += 1
+            self.t = self.steps * dt
+            qf.extend((a[0], b[0], cc[0], dd[0]))
+            tf.append(self.t - dt)
+            if need_first:
+                self._last_contacts = get_contacts(g, obj)
+                if self._last_contacts:
+                    need_first = self._note_first_contacts(self._last_contacts)
+            if self.steps % rec_every == 0:
+                if not need_first and obj >= 0:
+                    self._last_contacts = get_contacts(g, obj)
+                self._record()
+                self._check_divergence()
+                if progress is not None:
+                    progress((k + 1) / n)
+                if cancel is not None and cancel():
+                    raise JobCancelled(f"trial cancelled at t = {self.t:.3f} s")
+                if stop is not None and stop(self):
+                    return
+
+    def _note_first_contacts(self, contacts: tuple[Any, ...]) -> bool:
+        for cp in contacts:
+            role = self.link_role.get(cp[3])
+            if role is not None and cp[9] > 0.0 and math.isnan(self.first_t[role]):
+                self.first_t[role] = self.t
+                self.first_p[role] = cp[6]
+        return bool(np.isnan(self.first_t).any())
+
+    def contact_forces(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """Summed normal force per finger link, force-weighted contact point, palm+knuckle force."""
+        force = np.zeros((2, 2))
+        moment = np.zeros((2, 2, 3))
+        palm = 0.0
+        for cp in self._last_contacts:
+            fn = cp[9]
+            role = self.link_role.get(cp[3])
+            if role is not None:
+                force[role] += fn
+                moment[role] += fn * np.asarray(cp[6])
+            elif cp[3] in self.palm_links:
+                palm += fn
+        with np.errstate(invalid="ignore", divide="ignore"):
+            point = np.where(force[..., None] > 0, moment / force[..., None], np.nan)
+        return force, point, palm
+
+    def _record(self) -> None:
+        if self.rec is None:
+            names = self.body_names + (["object"] if self.object_id >= 0 else []) + [n for n, _, _ in self.extra_bodies]
+            self.rec = _Recorder(names)
+        r = self.rec
+        w, g = self.world, self.gripper_id
+        frames = w.link_frames(g, self.body_links)
+        if self.object_id >= 0:
+            frames.append(w.base_pose(self.object_id))
+        for _, body, link in self.extra_bodies:
+            frames.extend(w.link_frames(body, [link]))
+        pos = np.array([f[0] for f in frames])
+        quat = np.array([pbw.xyzw_to_wxyz(f[1]) for f in frames])
+        r.t.append(self.t)
+        r.pos.append(pos)
+        r.quat.append(quat)
+        r.q.append(np.array(self.q_full[-4:]).reshape(2, 2))
+        r.force.append((self.drives[0].tendon_force_n, self.drives[1].tendon_force_n))
+        r.carriage.append((self.drives[0].carriage_mm(), self.drives[1].carriage_mm()))
+        r.speed.append((self.drives[0].state.speed_rad_s, self.drives[1].state.speed_rad_s))
+        r.current.append((self.drives[0].current_a(), self.drives[1].current_a()))
+        cf, cp, palm = self.contact_forces()
+        r.cforce.append(cf)
+        r.cpoint.append(cp)
+        r.palm_force.append(palm)
+        self._show_drive_joints()
+
+    def _show_drive_joints(self) -> None:
+        """Pose the carriage and spool joints from the tendon state (they carry no load in the model)."""
+        targets = []
+        for d in self.drives:
+            targets += [max(d.carriage_mm(), 0.0) * 1e-3, d.state.angle_rad]
+        self.world.reset_joints(self.gripper_id, self.drive_joints, targets)
+
+    def _check_divergence(self) -> None:
+        q = self.q_full[-4:]
+        for i, (qi, up) in enumerate(zip(q, self.joint_upper, strict=True)):
+            if not math.isfinite(qi):
+                raise SimulationError(f"diverged at t = {self.t:.3f} s: joint angle {i} is {qi}")
+            viol = max(-qi, qi - up, 0.0)
+            self.max_limit_violation_rad = max(self.max_limit_violation_rad, viol)
+            if viol > JOINT_LIMIT_SLACK_RAD:
+                raise SimulationError(
+                    f"diverged at t = {self.t:.3f} s: joint {self._joint_label(i)} at {qi:.3f} rad is "
+                    f"{viol:.2f} rad past its limits [0, {up:.3f}] (allowed slack {JOINT_LIMIT_SLACK_RAD} rad)")
+        js = self.world.client.getJointStates(self.gripper_id, self.finger_joints)
+        for i, s in enumerate(js):
+            if not math.isfinite(s[1]) or abs(s[1]) > MAX_JOINT_SPEED_RAD_S:
+                raise SimulationError(f"diverged at t = {self.t:.3f} s: joint {self._joint_label(i)} turns at "
+                                      f"{s[1]:.1f} rad/s (limit {MAX_JOINT_SPEED_RAD_S})")
+        for i, d in enumerate(self.drives):
+            w = d.state.speed_rad_s
+            if not math.isfinite(w) or abs(w) > MAX_SPOOL_SPEED_RATIO * d.no_load_speed_rad_s:
+                raise SimulationError(f"diverged at t = {self.t:.3f} s: finger {i} spool at {w} rad/s "
+                                      f"(no-load {d.no_load_speed_rad_s:.2f} rad/s)")
+            if not math.isfinite(d.tendon_force_n):
+                raise SimulationError(f"diverged at t = {self.t:.3f} s: finger {i} tendon force {d.tendon_force_n}")
+        if self.rec is not None:
+            pos = self.rec.pos[-1]
+            if not np.all(np.isfinite(pos)):
+                raise SimulationError(f"diverged at t = {self.t:.3f} s: a body pose is not finite")
+            out = (np.abs(pos[:, :2]) > pbw.WORLD_HALF_EXTENT_M).any(axis=1) | (pos[:, 2] < -0.5) | (
+                pos[:, 2] > pbw.WORLD_HALF_EXTENT_M)
+            if out.any():
+                i = int(np.argmax(out))
+                raise SimulationError(f"diverged at t = {self.t:.3f} s: {self.rec.names[i]} left the world at {pos[i]}")
+
+    def _joint_label(self, i: int) -> str:
+        return f"finger_{i // 2}_{_LINKS[i % 2]}_joint"
+
+    # ---------------------------------------------------------------- state queries
+
+    def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        p, q = self.world.base_pose(self.object_id)
+        return np.array(p), np.array(pbw.xyzw_to_wxyz(q))
+
+    def palm_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        p, q = self.world.base_pose(self.gripper_id)
+        return np.array(p), np.array(pbw.xyzw_to_wxyz(q))
+
+    def object_in_palm(self) -> np.ndarray:
+        """Object frame origin in the palm frame [m]."""
+        po, _ = self.world.base_pose(self.object_id)
+        pp, qp = self.world.base_pose(self.gripper_id)
+        inv_p, inv_q = self.world.client.invertTransform(pp, qp)
+        rel, _ = self.world.client.multiplyTransforms(inv_p, inv_q, po, (0, 0, 0, 1))
+        return np.array(rel)
+
+    def stalled(self) -> bool:
+        """Both tendons at the force limit and both spools turned less than STALL_SPEED_RATIO of
+        no-load speed on average over the last STALL_HOLD_S (contacts may keep them trembling)."""
+        hist = self._spool_history
+        hist.append((self.t, tuple(d.state.angle_rad for d in self.drives)))
+        while len(hist) > 1 and hist[1][0] <= self.t - STALL_HOLD_S:
+            hist.pop(0)
+        t_old, angles_old = hist[0]
+        if self.t - t_old < STALL_HOLD_S - 1e-9:
+            return False
+        return all(abs(d.state.angle_rad - a0) < STALL_SPEED_RATIO * d.no_load_speed_rad_s * (self.t - t_old)
+                   and d.tendon_force_n >= STALL_FORCE_RATIO * d.max_force_n
+                   for d, a0 in zip(self.drives, angles_old, strict=True))
+
+    def fingers_in_contact(self) -> tuple[bool, bool]:
+        force, _, _ = self.contact_forces()
+        return bool(force[0].sum() > CONTACT_FORCE_N), bool(force[1].sum() > CONTACT_FORCE_N)
+
+    def set_motor(self, command: float) -> None:
+        for d in self.drives:
+            d.command = float(command)
+
+    def max_close_time_s(self) -> float:
+        d = self.drives[0]
+        travel = d.mech.full_closing_travel_mm()
+        return 1.5 * travel / (d.no_load_speed_rad_s * d.motor.spool_radius_mm) + 1.0
+
+    # ---------------------------------------------------------------- result
+
+    def trajectory(self, trial: str, outcome: str, reason: str, metrics: dict[str, float],
+                   extra_meta: dict[str, Any] | None = None) -> Trajectory:
+        if self.rec is None or not self.rec.t:
+            self._record()
+        r = self.rec
+        assert r is not None
+        t = np.array(r.t)
+        q_full = np.array(self.q_full).reshape(-1, 4)
+        t_full = np.array(self.t_full)
+        sensor = self.encoder.hold(t_full, q_full, seed=self.seed) if len(t_full) else q_full
+        idx = np.clip(np.searchsorted(t_full, t - self.dt + 1e-9, side="right") - 1, 0, max(len(t_full) - 1, 0))
+        sensor_rec = sensor[idx].reshape(-1, 2, 2) if len(t_full) else np.zeros((len(t), 2, 2))
+        meta = {
+            "design": self.design.to_dict(), "mechanism": self.mechanism,
+            "object": self.object_model.name if self.object_model else None, "trial": trial, "seed": self.seed,
+            "time_step_s": self.dt, "solver_iterations": self.world.solver_iterations,
+            "record_period_s": RECORD_PERIOD_S, "table": "true plane (GEOM_PLANE) at z = 0",
+            "object_shape": "convex collision pieces of the object", "physics_steps": self.steps,
+            "max_joint_limit_violation_rad": self.max_limit_violation_rad,
+            "pose_frame": "URDF link frame (object: mesh frame, origin at the resting base centre)",
+            "max_tendon_force_n": self.drives[0].max_force_n,
+        }
+        meta.update(extra_meta or {})
+        return Trajectory(
+            t_s=t, body_names=list(r.names), positions_m=np.array(r.pos), wxyz=np.array(r.quat),
+            q_rad=np.array(r.q), tendon_force_n=np.array(r.force), carriage_mm=np.array(r.carriage),
+            motor_speed_rad_s=np.array(r.speed), motor_current_a=np.array(r.current),
+            contact_force_n=np.array(r.cforce), contact_point_m=np.array(r.cpoint),
+            palm_contact_force_n=np.array(r.palm_force), sensor_q_rad=sensor_rec,
+            first_contact_t_s=self.first_t.copy(), first_contact_m=self.first_p.copy(),
+            outcome=outcome, reason=reason, metrics={k: float(v) for k, v in metrics.items()}, metadata=meta)
+
+
+# ---------------------------------------------------------------- trials
+
+
+def _progress_slice(progress: ProgressFn | None, lo: float, hi: float) -> ProgressFn | None:
+    if progress is None:
+        return None
+    return lambda frac: progress(lo + (hi - lo) * frac)
+
+
+def _close(scene: Scene, progress: ProgressFn | None, cancel: CancelFn | None) -> tuple[str, str, dict[str, float]]:
+    """Settle, run the motors until stall, classify held / ejected / missed."""
+    scene.set_motor(0.0)
+    p_start, _ = scene.object_pose()
+    scene.run(SETTLE_S, cancel=cancel)
+    p_settled, _ = scene.object_pose()
+    settle_mm = float(np.linalg.norm(p_settled - p_start)) * 1e3
+    scene.set_motor(1.0)
+    stall_since: list[float | None] = [None]
+
+    def stop(s: Scene) -> bool:
+        if s.stalled():
+            stall_since[0] = s.t
+            return True
+        return False
+
+    t_max = scene.max_close_time_s()
+    scene.run(t_max, stop=stop, progress=progress, cancel=cancel)
+    stalled = stall_since[0] is not None
+    p_end, _ = scene.object_pose()
+    disp = float(np.linalg.norm(p_end - p_settled)) * 1e3
+    contact = scene.fingers_in_contact()
+    force, _, palm = scene.contact_forces()
+    touched = ~np.isnan(scene.first_t)
+    metrics = {"displacement_mm": disp, "close_time_s": scene.t - SETTLE_S, "stalled": float(stalled),
+               "squeeze_n_finger_0": float(force[0].sum()), "squeeze_n_finger_1": float(force[1].sum()),
+               "palm_force_n": palm, "tendon_force_n": float(np.mean([d.tendon_force_n for d in scene.drives])),
+               "settle_displacement_mm": settle_mm}
+    order = _touch_order(scene)
+    if all(contact):
+        links = [f"finger_{i}_{_LINKS[j]}" for i in range(2) for j in range(2) if force[i, j] > CONTACT_FORCE_N]
+        reason = (f"both fingers press on the object ({', '.join(links)}; squeeze {force[0].sum():.1f} / "
+                  f"{force[1].sum():.1f} N) after it moved {disp:.1f} mm; first touches: {order}")
+        return "held", reason, metrics
+    if touched.any():
+        lost = [f"finger_{i}" for i in range(2) if not contact[i]]
+        reason = (f"the object was pushed {disp:.1f} mm and lost contact with {' and '.join(lost)} "
+                  f"during closing; first touches: {order}")
+        return "ejected", reason, metrics
+    return "missed", "the fingers closed to stall without touching the object", metrics
+
+
+def _touch_order(scene: Scene) -> str:
+    items = [(scene.first_t[i, j], f"finger_{i}_{_LINKS[j]}") for i in range(2) for j in range(2)
+             if np.isfinite(scene.first_t[i, j])]
+    if not items:
+        return "none"
+    return ", ".join(f"{name} at {t - SETTLE_S:.3f} s" for t, name in sorted(items))
+
+
+def _smooth(x: float) -> float:
+    """0 → 1 with zero slope at both ends."""
+    x = min(max(x, 0.0), 1.0)
+    return 0.5 - 0.5 * math.cos(math.pi * x)
+
+
+def _lift(scene: Scene, progress: ProgressFn | None, cancel: CancelFn | None) -> tuple[str, str, dict[str, float]]:
+    """Lift the closed gripper, shake it, hold; held or dropped with the slip in the palm frame."""
+    rel0 = scene.object_in_palm()
+    z0 = float(scene.object_pose()[0][2])
+    base = scene.mount_pos.copy()
+    t0 = scene.t
+    total = LIFT_S + SHAKE_S + HOLD_S
+
+    def mount(s: Scene) -> None:
+        tau = s.t - t0
+        z = LIFT_HEIGHT_M * _smooth(tau / LIFT_S)
+        x = y = 0.0
+        if LIFT_S < tau <= LIFT_S + SHAKE_S:
+            ph = 2 * math.pi * SHAKE_HZ * (tau - LIFT_S)
+            env = math.sin(math.pi * (tau - LIFT_S) / SHAKE_S)  # ramps in and out
+            x = SHAKE_AMPLITUDE_M * env * math.sin(ph)
+            y = SHAKE_AMPLITUDE_M * env * math.sin(2 * ph)
+        s.world.move_anchor(s.mount, (base[0] + x, base[1] + y, base[2] + z), s.mount_wxyz, MOUNT_MAX_FORCE_N)
+
+    scene.on_step = mount
+    dropped_at: list[float | None] = [None]
+
+    def stop(s: Scene) -> bool:
+        if not any(s.fingers_in_contact()) and s.object_pose()[0][2] < z0 + 0.5 * LIFT_HEIGHT_M * _smooth(
+                (s.t - t0) / LIFT_S) - 0.01:
+            dropped_at[0] = s.t
+            return s.t - t0 > LIFT_S  # let it fall a little for the replay, then stop
+        return False
+
+    scene.run(total, stop=stop, progress=progress, cancel=cancel)
+    scene.on_step = None
+    rel1 = scene.object_in_palm()
+    slip = float(np.linalg.norm(rel1 - rel0)) * 1e3
+    z1 = float(scene.object_pose()[0][2])
+    lifted = z1 - z0
+    contact = scene.fingers_in_contact()
+    metrics = {"slip_mm": slip, "lifted_mm": lifted * 1e3}
+    if all(contact) and lifted > 0.5 * LIFT_HEIGHT_M:
+        return "held", f"held through lift and shake: {lifted * 1e3:.0f} mm up, slip {slip:.1f} mm in the palm", metrics
+    when = f" at t = {dropped_at[0] - t0:.2f} s into the lift" if dropped_at[0] is not None else ""
+    return "dropped", (f"the object fell out{when}: it rose only {lifted * 1e3:.0f} mm of {LIFT_HEIGHT_M * 1e3:.0f}, "
+                       f"contacts finger_0={contact[0]}, finger_1={contact[1]}, slip {slip:.1f} mm"), metrics
+
+
+def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanism: str | None = None,
+              seed: int = 0, progress: ProgressFn | None = None, cancel: CancelFn | None = None) -> Trajectory:
+    """Simulate one trial of a design on an object and return its recorded Trajectory.
+
+    Args:
+        design: the gripper design.
+        obj: a HouseholdObject (library or imported mesh).
+        trial: "close" (motor to stall on the object resting on the table), "lift" (close, then
+            lift 100 mm and shake ±15 mm at 2 Hz), or "pick_place" (the gripper on a 6-axis arm).
+        mechanism: tendon network to simulate (default: the design's).
+        seed: seeds the object's placement jitter (σ = 1 mm, 1°) and the hall-sensor noise.
+        progress: called with the fraction done (0..1).
+        cancel: polled every 10 ms of simulated time; when it returns True, JobCancelled is raised.
+
+    Raises:
+        SimulationError: the physics diverged or the scene could not be built.
+        JobCancelled: `cancel` asked to stop.
+    """
+    if trial not in TRIALS:
+        raise SimulationError(f"trial {trial!r} is unknown; choose one of: {', '.join(TRIALS)}")
+    if trial == "pick_place":
+        from studio.sim.pick_place import run_pick_place
+
+        return run_pick_place(design, obj, mechanism=mechanism, seed=seed, progress=progress, cancel=cancel)
+    scene = Scene(design, obj, mechanism=mechanism, seed=seed)
+    try:
+        p_close = _progress_slice(progress, 0.0, 0.5 if trial == "lift" else 1.0)
+        outcome, reason, metrics = _close(scene, p_close, cancel)
+        if trial == "lift":
+            if outcome == "held":
+                outcome, reason, more = _lift(scene, _progress_slice(progress, 0.5, 1.0), cancel)
+                metrics.update(more)
+            else:
+                reason = f"not lifted: {reason}"
+        if progress is not None:
+            progress(1.0)
+        return scene.trajectory(trial, outcome, reason, metrics)
+    finally:
+        scene.close_world()
