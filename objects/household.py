@@ -148,6 +148,21 @@ class HouseholdObject:
         """Convex pieces (mm, object frame) for the simulator: one hull if convex, else several."""
         return list(self._pieces)
 
+    def collision_obj(self) -> str:
+        """The collision pieces as Wavefront OBJ text, one `o` per piece, in mm.
+
+        pybullet's `createCollisionShape(GEOM_MESH, fileName=..., meshScale=[1e-3] * 3)` makes one
+        convex hull per `o`, i.e. exactly these pieces, in metres.
+        """
+        lines = [f"# {self.name}: {len(self._pieces)} convex collision pieces, mm"]
+        offset = 1
+        for i, piece in enumerate(self._pieces):
+            lines.append(f"o piece_{i}")
+            lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in piece.vertices]
+            lines += [f"f {a + offset} {b + offset} {c + offset}" for a, b, c in piece.faces]
+            offset += len(piece.vertices)
+        return "\n".join(lines) + "\n"
+
     # ------------------------------------------------------------------ poses
 
     def resting_poses(self) -> list[RestingPose]:

@@ -126,8 +126,8 @@ def mustard_sections(steps: int) -> np.ndarray:
 
 #: Mug body Ø80 x 82 mm, 4 mm wall, 6 mm floor; handle roots at 20 and 64 mm, 9 mm thick, 4 mm stub.
 _MUG = (80.0, 82.0, 4.0, 6.0, 20.0, 64.0, 9.0, 4.0)
-#: Cup: Ø55 base, Ø80 rim, 100 mm tall, 0.6 mm wall, 0.8 mm floor.
-_CUP = (55.0, 80.0, 100.0, 0.6, 0.8)
+#: Cup: Ø55 base, Ø80 rim, 100 mm tall, 0.4 mm wall, 0.6 mm floor.
+_CUP = (55.0, 80.0, 100.0, 0.4, 0.6)
 
 
 def _mug() -> shape.Construction:
@@ -191,7 +191,8 @@ def _specs() -> tuple[ObjectSpec, ...]:
                    ("round", "sphere"), _ball(75.0), _sphere_volume(75.0), 0.015, wall_mm=4.0),
         ObjectSpec("mug", "Plastic mug with a D-shaped handle on +x; open, concave.",
                    f"{_YCB}: 025 mug, Ø80 x 82 mm body, 118 g; 4 mm wall, 6 mm floor and the handle "
-                   "(44 mm between its roots, 31 mm reach, 12 x 9 mm section) engineering assumption",
+                   "(44 mm between its roots, 31 mm reach, 12 x 9 mm section) engineering assumption; "
+                   "the mass at this volume implies 1.07 g/cm³ (a PP/ABS mug)",
                    118.0, 0.4, ("cylindrical", "concave", "handle", "cup"), _mug, _mug_volume(), 0.01),
         ObjectSpec("tennis_ball", "Tennis ball: a hollow rubber core with felt.",
                    f"{_YCB}: 056 tennis ball, Ø64.7 mm, 58 g; 3.5 mm wall (rubber core ~3.2 mm plus felt) "
@@ -206,22 +207,23 @@ def _specs() -> tuple[ObjectSpec, ...]:
         ObjectSpec("pet_bottle_500ml_empty", "Empty 500 mL PET water bottle with neck ring and cap; "
                    "the paper's hard case (a thin shell of 20 g).",
                    "engineering assumption: a common 500 mL PET bottle, Ø65 x 205 mm with cap, 20 g (bottle "
-                   "~18 g + cap ~2 g); a 0.3 mm shell, which at this area implies 1.4 g/cm³, PET's density",
+                   "~18 g + cap ~2 g); a 0.35 mm shell, which at this area implies 1.4 g/cm³, PET's density",
                    20.0, 0.35, ("bottle", "cylindrical", "thin_wall"), _revolved(pet_bottle_profile,
                    "pet_bottle_500ml_empty"), _smooth_revolved_volume(pet_bottle_profile), 0.01,
-                   wall_mm=0.3, long_axis=_Z),
+                   wall_mm=0.35, long_axis=_Z),
         ObjectSpec("plastic_cup", "Disposable 350 mL plastic cup, tapered, open; very light and concave.",
                    "engineering assumption: a common 12 oz polypropylene cup, Ø80 rim, Ø55 base, 100 mm, "
-                   "0.6 mm wall, 8 g", 8.0, 0.35, ("cylindrical", "concave", "cup", "thin_wall"), _cup,
+                   "0.4 mm wall, 9 g (implying 0.91 g/cm³, polypropylene)", 9.0, 0.35,
+                   ("cylindrical", "concave", "cup", "thin_wall"), _cup,
                    shape.profile_volume_mm3(shape.cup_profile(*_CUP)), 0.01),
         ObjectSpec("soda_can_empty", "Empty 330 mL aluminium drink can; light, thin-walled.",
                    "engineering assumption: a standard 330 mL can, Ø66.2 x 115 mm, 13 g empty (body and lid); "
-                   "a 0.2 mm shell", 13.0, 0.3, ("cylindrical", "can", "thin_wall"),
+                   "a 0.17 mm shell (implying 2.7 g/cm³, aluminium)", 13.0, 0.3, ("cylindrical", "can", "thin_wall"),
                    _revolved(soda_can_profile, "soda_can_empty"), _smooth_revolved_volume(soda_can_profile),
-                   0.01, wall_mm=0.2, long_axis=_Z),
+                   0.01, wall_mm=0.17, long_axis=_Z),
         ObjectSpec("ping_pong_ball", "Table-tennis ball: the lightest object, a thin spherical shell.",
                    "engineering assumption after the ITTF ball rules: Ø40 mm, 2.7 g; a 0.4 mm shell "
-                   "(at 1.3 g/cm³ that wall weighs 2.6 g)", 2.7, 0.4, ("round", "sphere", "thin_wall"),
+                   "(implying 1.4 g/cm³, celluloid/ABS)", 2.7, 0.4, ("round", "sphere", "thin_wall"),
                    _ball(40.0), _sphere_volume(40.0), 0.015, wall_mm=0.4),
         ObjectSpec("foam_cylinder", "Cylinder of polyurethane foam, Ø60 x 120 mm: light and grippy.",
                    "engineering assumption: upholstery foam at 30 kg/m³, Ø60 x 120 mm -> 10 g",

@@ -260,15 +260,20 @@ def sections_volume_mm3(section_fn: SectionFn, steps: int = 400) -> float:
     return float(np.trapezoid(area, z))
 
 
-def sphere(diameter_mm: float, *, subdivisions: int = 3) -> Construction:
-    """An icosphere resting on one flat face, that face's centre at the origin."""
-    mesh = trimesh.creation.icosphere(subdivisions=subdivisions, radius=diameter_mm / 2.0)
-    lowest = int(np.argmin(mesh.triangles_center[:, 2]))
-    R = trimesh.geometry.align_vectors(mesh.face_normals[lowest], [0.0, 0.0, -1.0])
-    mesh.apply_transform(R)
-    # the centre stays on the z axis, over the foot of its perpendicular on the bottom face
-    mesh.apply_translation([0.0, 0.0, -mesh.bounds[0][2]])
-    return Construction(mesh, (mesh.vertices.copy(),))
+def sphere(diameter_mm: float, *, segments: int = 48, rings: int = 24) -> Construction:
+    """A faceted ball resting on a flat polygonal facet centred under its centre (origin there).
+
+    A revolved polygon inscribed in the meridian, its vertices at polar angles (i + 1/2)·180°/rings,
+    so both poles are small flat facets: the ball stands still instead of balancing on a vertex.
+    """
+    r = diameter_mm / 2.0
+    polar = (np.arange(rings) + 0.5) * math.pi / rings
+    z0 = r * math.cos(polar[0])
+    meridian = np.column_stack([r * np.sin(polar), z0 - r * np.cos(polar)])
+    profile = np.vstack([[[0.0, 0.0]], meridian, [[0.0, 2.0 * z0]]])
+    rings_ = revolve_rings(profile, segments)
+    mesh = surface_from_rings(rings_, name="sphere")
+    return Construction(mesh, (np.vstack(rings_),))
 
 
 def cup_profile(base_diameter_mm: float, rim_diameter_mm: float, height_mm: float, wall_mm: float,
