@@ -21,19 +21,18 @@ from studio.errors import JobCancelled, SimulationError
 from studio.sensors import HallEncoder
 from studio.sim import world as pbw
 from studio.sim.actuation import FingerDrive
+from studio.sim.layout import DOWN_WXYZ as DOWN_WXYZ  # re-exported: the studio's layout preview reads them
+from studio.sim.layout import FINGER_GAP_MARGIN_M as FINGER_GAP_MARGIN_M
+from studio.sim.layout import PALM_CLEARANCE_M as PALM_CLEARANCE_M
+from studio.sim.layout import TABLE_CLEARANCE_M as TABLE_CLEARANCE_M
+from studio.sim.layout import ObjectModel, start_layout
+from studio.sim.layout import placed_object as placed_object
 from studio.sim.trajectory import Trajectory
 
 TRIALS = ("close", "lift", "pick_place")
 
 #: Replay sampling period (the studio animates at this rate).
 RECORD_PERIOD_S = 0.01
-#: Gripper pointing down: its +z (finger direction) along world -z, its x along world x.
-DOWN_WXYZ = (0.0, 1.0, 0.0, 0.0)
-#: Open fingertips stay this far above the table; the palm stays this far above the object.
-TABLE_CLEARANCE_M = 0.008
-PALM_CLEARANCE_M = 0.005
-#: An object narrower than the open fingers' gap minus twice this margin starts between them.
-FINGER_GAP_MARGIN_M = 0.002
 #: The object settles on the table this long before the motor starts.
 SETTLE_S = 0.2
 #: A link is "in contact" above this summed normal force.
@@ -56,65 +55,11 @@ MOUNT_MAX_FORCE_N = 500.0
 JOINT_LIMIT_SLACK_RAD = 0.35
 MAX_JOINT_SPEED_RAD_S = 200.0
 MAX_SPOOL_SPEED_RATIO = 10.0
-#: Seeded placement jitter of the object (1 sigma).
-PLACEMENT_JITTER_M = 0.001
-YAW_JITTER_RAD = math.radians(1.0)
 
 ProgressFn = Callable[[float], None]
 CancelFn = Callable[[], bool]
 
 _LINKS = ("proximal", "distal")
-
-
-# ---------------------------------------------------------------- object adapter
-
-
-@dataclass(frozen=True)
-class ObjectModel:
-    """What the simulation needs of a household object, in SI units in the object's frame."""
-
-    name: str
-    pieces_m: list[np.ndarray]
-    mass_kg: float
-    com_m: np.ndarray
-    inertia_kg_m2: np.ndarray
-    friction_ratio: float
-
-    @classmethod
-    def from_object(cls, obj: Any) -> ObjectModel:
-        pieces = []
-        for piece in obj.collision_pieces():
-            verts = np.asarray(getattr(piece, "vertices", piece), dtype=float)
-            pieces.append(verts * 1e-3)
-        return cls(
-            name=str(getattr(obj, "name", "object")),
-            pieces_m=pieces,
-            mass_kg=float(obj.mass_g) * 1e-3,
-            com_m=np.asarray(obj.center_of_mass_mm, dtype=float) * 1e-3,
-            inertia_kg_m2=np.asarray(obj.inertia_kg_m2, dtype=float),
-            friction_ratio=float(obj.friction_ratio),
-        )
-
-    def bounds_m(self) -> np.ndarray:
-        v = np.concatenate(self.pieces_m)
-        return np.stack([v.min(axis=0), v.max(axis=0)])
-
-
-def placed_object(obj: Any) -> Any:
-    """The pose in which an object is put on the table for a top-down grasp.
-
-    An object with a long axis (a bottle, a can, a box) that stands taller than 1.5x its narrower
-    footprint side is laid on its side, long axis along the joint axes: the paper's hard case of
-    a bottle lying across the fingers. Every other object stands as the library gives it. The same
-    rule applies to every object.
-    """
-    if getattr(obj, "long_axis", None) is None or getattr(obj, "pose", "upright") != "upright":
-        return obj
-    b = ObjectModel.from_object(obj).bounds_m()
-    ext = b[1] - b[0]
-    if ext[2] > 1.5 * min(ext[0], ext[1]):
-        return obj.laid_on_side()
-    return obj
 
 
 # ---------------------------------------------------------------- scene
@@ -167,42 +112,18 @@ class Scene:
         # ---- object
         self.object_model: ObjectModel | None = None
         self.object_id = -1
-        obj_top = 0.0
-        obj_width_x = 0.0
-        if obj is not None:
-            self.object_model = om = ObjectModel.from_object(placed_object(obj))
-            b = om.bounds_m()
-            ext = b[1] - b[0]
-            yaw_is_zero = ext[0] <= ext[1]
-            yaw = 0.0 if yaw_is_zero else math.pi / 2  # longest footprint side along the joint axes
-            jx, jy, jyaw = (self.rng.normal(0.0, 1.0, 3) * (PLACEMENT_JITTER_M, PLACEMENT_JITTER_M, YAW_JITTER_RAD)
-                            if jitter else (0.0, 0.0, 0.0))
-            yaw += jyaw
-            centre = 0.5 * (b[0] + b[1])
-            cy, sy = math.cos(yaw), math.sin(yaw)
-            # put the footprint centre at the requested xy, the lowest point 0.2 mm above the table
-            off = np.array([cy * centre[0] - sy * centre[1], sy * centre[0] + cy * centre[1]])
-            pos = (object_xy_m[0] + jx - off[0], object_xy_m[1] + jy - off[1], -b[0][2] + 2e-4)
-            wxyz = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
-            self.object_id = w.add_convex_body(om.pieces_m, om.mass_kg, om.com_m, om.inertia_kg_m2, pos, wxyz)
+        layout = start_layout(design, obj, object_xy_m=object_xy_m, rng=self.rng if jitter else None)
+        self.layout = layout
+        self.object_xy = (float(object_xy_m[0]), float(object_xy_m[1]))
+        self.palm_height_m = float(layout.palm_position_m[2])
+        if layout.object_model is not None:
+            self.object_model = om = layout.object_model
+            self.object_id = w.add_convex_body(om.pieces_m, om.mass_kg, om.com_m, om.inertia_kg_m2,
+                                               layout.object_position_m, layout.object_wxyz)
             w.set_friction(self.object_id, [-1], om.friction_ratio)
-            obj_top = float(ext[2])
-            obj_width_x = float(ext[0] if yaw_is_zero else ext[1])
-            self.object_xy = (float(object_xy_m[0]), float(object_xy_m[1]))
-        else:
-            self.object_xy = (float(object_xy_m[0]), float(object_xy_m[1]))
-        # ---- gripper
-        finger_m = (design.knuckle_length_mm + design.proximal_length_mm + design.distal_length_mm) * 1e-3
-        gap_m = (design.palm_width_mm - design.link_thickness_mm) * 1e-3
-        if obj_width_x > gap_m - 2 * FINGER_GAP_MARGIN_M:
-            # the open fingers cannot straddle it: start with the fingertips above its top
-            self.palm_height_m = obj_top + finger_m + TABLE_CLEARANCE_M
-        else:
-            self.palm_height_m = max(finger_m + TABLE_CLEARANCE_M, obj_top + PALM_CLEARANCE_M)
-        if gripper_pose is None:
-            gripper_pose = ((self.object_xy[0], self.object_xy[1], self.palm_height_m), DOWN_WXYZ)
-        self.mount_pos = np.array(gripper_pose[0], dtype=float)
-        self.mount_wxyz = tuple(float(v) for v in gripper_pose[1])
+        pose = gripper_pose if gripper_pose is not None else (layout.palm_position_m, layout.palm_wxyz)
+        self.mount_pos = np.array(pose[0], dtype=float)
+        self.mount_wxyz = tuple(float(v) for v in pose[1])
         urdf = pbw.gripper_urdf(design)
         self.gripper_id = g = w.load_urdf(urdf, self.mount_pos, self.mount_wxyz, self_collision=True)
         joints, links, limits = w.joint_table(g)

@@ -1,0 +1,56 @@
+"""`studio compare`: every mechanism on every library object; a CSV and Markdown table and a summary."""
+
+from __future__ import annotations
+
+import argparse
+
+from studio.cli import UsageError, add_design_options, add_json_option, design_from_args, emit
+from studio.design import MECHANISMS
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "compare", help="run every mechanism on every object (the paper's Fig. 13 claim)",
+        description="Simulate the same trial for each mechanism on each object and tabulate held / ejected / "
+        "dropped / missed with the reason. --out DIR writes comparison.csv and comparison.md.")
+    add_design_options(p)
+    p.add_argument("--objects", default="all", metavar="all|NAME,…", help="library objects (default: all)")
+    p.add_argument("--mechanisms", default="all", metavar="all|M,…", help=f"from {', '.join(MECHANISMS)}")
+    p.add_argument("--trial", choices=("close", "lift", "pick_place"), default="lift")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="worker processes (0 or 1: in this process; default: one per CPU)")
+    p.add_argument("--out", metavar="DIR", default=None, help="write comparison.csv and comparison.md here")
+    add_json_option(p)
+    p.set_defaults(handler=_compare)
+
+
+def _names(text: str, allowed: list[str], what: str) -> list[str]:
+    if text.strip() == "all":
+        return list(allowed)
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    for n in names:
+        if n not in allowed:
+            raise UsageError(f"unknown {what} {n!r}; choose from: all, {', '.join(allowed)}")
+    return names
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from objects.library import object_names
+    from studio.commands.batch import progress_bar
+    from studio.sim.compare import compare
+
+    design = design_from_args(args)
+    objects = _names(args.objects, object_names(), "object")
+    mechanisms = _names(args.mechanisms, list(MECHANISMS), "mechanism")
+    with progress_bar(f"compare {args.trial}", enabled=not args.json) as update:
+        result = compare(design, objects, mechanisms, trial=args.trial, seed=args.seed, workers=args.workers,
+                         progress=update)
+    files = {k: str(v) for k, v in result.save(args.out).items()} if args.out else {}
+    data = {"trial": result.trial, "objects": result.objects, "mechanisms": result.mechanisms,
+            "counts": result.counts(), "rows": result.rows, "files": files}
+    human = result.markdown() + "\n" + result.summary()
+    if files:
+        human += "\n" + "\n".join(f"wrote {v}" for v in files.values())
+    emit(args, data, human)
+    return 0

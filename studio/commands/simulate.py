@@ -1,0 +1,84 @@
+"""`studio simulate`: one physics trial of a design on a library object or a user mesh; npz out, outcome."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from studio.cli import add_design_options, add_json_option, design_from_args, emit
+from studio.design import MECHANISMS
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "simulate", help="run a pybullet trial (close, lift, pick_place) and save the trajectory",
+        description="Simulate the gripper on an object: the motor closes the fingers to stall (close), "
+        "then lifts and shakes (lift), or an arm picks and places it (pick_place). Prints the outcome "
+        "(held / ejected / missed / dropped / placed) with its reason; --out saves the replay as .npz.")
+    add_design_options(p)
+    what = p.add_mutually_exclusive_group(required=True)
+    what.add_argument("--object", metavar="NAME", help="library object (`studio objects list`)")
+    what.add_argument("--mesh", metavar="FILE", help="user mesh (STL, OBJ, PLY, …) imported as the object")
+    p.add_argument("--mass-g", type=float, default=None, help="mass of a --mesh object in grams")
+    p.add_argument("--mechanism", choices=MECHANISMS, default=None, help="tendon network (default: the design's)")
+    p.add_argument("--trial", choices=("close", "lift", "pick_place"), default="close")
+    p.add_argument("--seed", type=int, default=0, help="placement jitter and sensor noise seed")
+    p.add_argument("--out", metavar="FILE.npz", default=None, help="save the trajectory here")
+    add_json_option(p)
+    p.set_defaults(handler=_simulate)
+
+
+def object_from_args(args: argparse.Namespace) -> Any:
+    """The library object named by --object, or the --mesh file imported (ObjectError if bad)."""
+    if getattr(args, "mesh", None):
+        from objects.importer import import_mesh
+
+        return import_mesh(args.mesh, mass_g=args.mass_g).object
+    from objects.library import get_object
+
+    return get_object(args.object)
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from studio.sim.trial import run_trial
+
+    design = design_from_args(args)
+    obj = object_from_args(args)
+    show_bar = not args.json and sys.stderr.isatty()
+    with _bar(f"{args.trial} {getattr(obj, 'name', 'object')}", show_bar) as update:
+        traj = run_trial(design, obj, args.trial, mechanism=args.mechanism, seed=args.seed, progress=update)
+    data = traj.summary()
+    if args.out:
+        data["file"] = str(traj.save(args.out))
+    m = ", ".join(f"{k} {v:.3g}" for k, v in traj.metrics.items())
+    human = (f"{data['trial']} {data['object']} ({data['mechanism']}, seed {data['seed']}): {traj.outcome}\n"
+             f"  {traj.reason}\n  {m}" + (f"\n  saved {data['file']}" if args.out else ""))
+    emit(args, data, human)
+    return 0
+
+
+class _NoBar:
+    def __enter__(self) -> Any:
+        return None
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+
+def _bar(label: str, enabled: bool) -> Any:
+    if not enabled:
+        return _NoBar()
+    from contextlib import contextmanager
+
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    @contextmanager
+    def bar() -> Any:
+        with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+                      TimeElapsedColumn(), console=Console(file=sys.stderr), transient=True) as prog:
+            task = prog.add_task(label, total=1.0)
+            yield lambda frac: prog.update(task, completed=frac)
+
+    return bar()

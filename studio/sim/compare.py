@@ -1,0 +1,140 @@
+"""Every mechanism on every object (the paper's Fig. 13 claim): outcomes, reasons, a CSV/Markdown table.
+
+Each cell is one `run_trial` in its own pybullet client (workers are separate processes through
+`studio.engine`). Nothing here knows a mechanism or an object by name: the table says what the
+physics gave.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from studio.design import MECHANISMS, GripperDesign, write_atomic
+from studio.errors import SimulationError, StudioError
+
+COLUMNS = ("object", "mass_g", "mechanism", "trial", "seed", "outcome", "reason", "first_contact",
+           "squeeze_n", "slip_mm", "displacement_mm", "sim_s", "error")
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One (object, mechanism) trial to run; plain data so that it pickles to a worker."""
+
+    design: dict[str, Any]
+    object_name: str
+    mechanism: str
+    trial: str
+    seed: int
+
+
+def run_cell(cell: Cell) -> dict[str, Any]:
+    """Run one trial and return its table row (a SimulationError becomes the row's error)."""
+    from objects.library import get_object
+    from studio.design import design_from_mapping
+    from studio.sim.trial import run_trial
+
+    design = design_from_mapping(cell.design)
+    obj = get_object(cell.object_name)
+    row: dict[str, Any] = {"object": cell.object_name, "mass_g": obj.mass_g, "mechanism": cell.mechanism,
+                           "trial": cell.trial, "seed": cell.seed}
+    try:
+        traj = run_trial(design, obj, cell.trial, mechanism=cell.mechanism, seed=cell.seed)
+    except SimulationError as exc:
+        row.update(outcome="error", reason="", error=str(exc))
+        return row
+    m = traj.metrics
+    first = [(float(traj.first_contact_t_s[i, j]), f"f{i}_{('prox', 'dist')[j]}")
+             for i in range(2) for j in range(2) if math.isfinite(traj.first_contact_t_s[i, j])]
+    row.update(
+        outcome=traj.outcome, reason=traj.reason,
+        first_contact=" < ".join(name for _, name in sorted(first)) or "none",
+        squeeze_n=round(m.get("squeeze_n_finger_0", 0.0) + m.get("squeeze_n_finger_1", 0.0), 2),
+        slip_mm=round(m["slip_mm"], 2) if "slip_mm" in m else "",
+        displacement_mm=round(m.get("displacement_mm", float("nan")), 2),
+        sim_s=round(float(traj.t_s[-1]), 2), error="")
+    return row
+
+
+@dataclass(frozen=True)
+class Comparison:
+    rows: list[dict[str, Any]]
+    objects: list[str]
+    mechanisms: list[str]
+    trial: str
+
+    def counts(self) -> dict[str, dict[str, int]]:
+        """mechanism -> outcome -> number of objects."""
+        out: dict[str, dict[str, int]] = {m: {} for m in self.mechanisms}
+        for r in self.rows:
+            out[r["mechanism"]][r["outcome"]] = out[r["mechanism"]].get(r["outcome"], 0) + 1
+        return out
+
+    def summary(self) -> str:
+        lines = [f"{self.trial} trial, {len(self.objects)} objects x {len(self.mechanisms)} mechanisms:"]
+        for mech, c in self.counts().items():
+            lines.append(f"  {mech:15s} " + ", ".join(f"{k} {v}" for k, v in sorted(c.items())))
+        by_obj: dict[str, dict[str, str]] = {}
+        for r in self.rows:
+            by_obj.setdefault(r["object"], {})[r["mechanism"]] = r["outcome"]
+        split = [o for o, d in by_obj.items() if len(set(d.values())) > 1]
+        lines.append("  objects where the mechanisms disagree: " + (", ".join(split) if split else "none"))
+        return "\n".join(lines)
+
+    def csv_text(self) -> str:
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=COLUMNS, extrasaction="ignore")
+        w.writeheader()
+        for r in self.rows:
+            w.writerow({k: r.get(k, "") for k in COLUMNS})
+        return buf.getvalue()
+
+    def markdown(self) -> str:
+        """Objects down, mechanisms across; each cell the outcome (details in the CSV)."""
+        cells: dict[tuple[str, str], dict[str, Any]] = {(r["object"], r["mechanism"]): r for r in self.rows}
+        head = "| object | mass [g] | " + " | ".join(self.mechanisms) + " |"
+        sep = "|---|---:|" + "---|" * len(self.mechanisms)
+        lines = [head, sep]
+        for o in self.objects:
+            mass = next((r["mass_g"] for r in self.rows if r["object"] == o), "")
+            row = [f"{cells[(o, m)]['outcome']}" + (f" ({cells[(o, m)]['slip_mm']} mm)"
+                                                     if cells[(o, m)].get("slip_mm") not in ("", None) else "")
+                   if (o, m) in cells else "" for m in self.mechanisms]
+            lines.append(f"| {o} | {mass:g} | " + " | ".join(row) + " |")
+        return "\n".join(lines) + "\n"
+
+    def save(self, out_dir: str | os.PathLike[str]) -> dict[str, Path]:
+        d = Path(out_dir)
+        return {"csv": write_atomic(d / "comparison.csv", self.csv_text()),
+                "markdown": write_atomic(d / "comparison.md", self.markdown() + "\n" + self.summary() + "\n")}
+
+
+def compare(design: GripperDesign, objects: Sequence[str], mechanisms: Sequence[str] = MECHANISMS, *,
+            trial: str = "lift", seed: int = 0, workers: int | None = None,
+            progress: Callable[[int, int], None] | None = None) -> Comparison:
+    """Run every mechanism on every object and collect the table.
+
+    Args:
+        design: the design (its mechanism field is overridden per column).
+        objects: library object names.
+        mechanisms: tendon networks to compare.
+        trial: "close", "lift" or "pick_place".
+        seed: the same seed for every cell.
+        workers: worker processes (None: one per CPU; 0/1: in this process).
+        progress: `progress(done, total)` after each cell.
+    """
+    from studio.engine import make_runner
+
+    bad = [m for m in mechanisms if m not in MECHANISMS]
+    if bad:
+        raise StudioError(f"mechanism {bad[0]!r} is unknown; choose from: {', '.join(MECHANISMS)}")
+    cells = [Cell(design.to_dict(), o, m, trial, seed) for o in objects for m in mechanisms]
+    with make_runner(workers=workers) as runner:
+        rows = runner.map(run_cell, cells, progress=progress)
+    return Comparison(list(rows), list(objects), list(mechanisms), trial)

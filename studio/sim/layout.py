@@ -1,0 +1,123 @@
+"""Where a trial starts: the object placed on the table and the gripper above it (SI, world z up; no pybullet).
+
+The table is z = 0. The object is put down in its placed pose (`placed_object`), its longest
+footprint side along world y (the joint axes), its footprint centre at the requested xy; the
+gripper points down over it with the palm as low as the open fingers allow. The studio uses this
+module to show the start of a trial without running physics.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from studio.design import GripperDesign
+
+#: Gripper pointing down: its +z (finger direction) along world -z, its x along world x.
+DOWN_WXYZ = (0.0, 1.0, 0.0, 0.0)
+#: Open fingertips stay this far above the table; the palm stays this far above the object.
+TABLE_CLEARANCE_M = 0.008
+PALM_CLEARANCE_M = 0.005
+#: An object narrower than the open fingers' gap minus twice this margin starts between them.
+FINGER_GAP_MARGIN_M = 0.002
+#: The object's lowest point starts this far above the table (it settles before the motor starts).
+DROP_M = 2e-4
+#: Seeded placement jitter of the object (1 sigma).
+PLACEMENT_JITTER_M = 0.001
+YAW_JITTER_RAD = math.radians(1.0)
+
+
+@dataclass(frozen=True)
+class ObjectModel:
+    """What the simulation needs of a household object, in SI units in the object's frame."""
+
+    name: str
+    pieces_m: list[np.ndarray]
+    mass_kg: float
+    com_m: np.ndarray
+    inertia_kg_m2: np.ndarray
+    friction_ratio: float
+
+    @classmethod
+    def from_object(cls, obj: Any) -> ObjectModel:
+        pieces = []
+        for piece in obj.collision_pieces():
+            verts = np.asarray(getattr(piece, "vertices", piece), dtype=float)
+            pieces.append(verts * 1e-3)
+        return cls(
+            name=str(getattr(obj, "name", "object")),
+            pieces_m=pieces,
+            mass_kg=float(obj.mass_g) * 1e-3,
+            com_m=np.asarray(obj.center_of_mass_mm, dtype=float) * 1e-3,
+            inertia_kg_m2=np.asarray(obj.inertia_kg_m2, dtype=float),
+            friction_ratio=float(obj.friction_ratio),
+        )
+
+    def bounds_m(self) -> np.ndarray:
+        v = np.concatenate(self.pieces_m)
+        return np.stack([v.min(axis=0), v.max(axis=0)])
+
+
+def placed_object(obj: Any) -> Any:
+    """The pose in which an object is put on the table for a top-down grasp.
+
+    An object with a long axis (a bottle, a can, a box) that stands taller than 1.5x its narrower
+    footprint side is laid on its side, long axis along the joint axes: the paper's hard case of
+    a bottle lying across the fingers. Every other object stands as the library gives it. The same
+    rule applies to every object.
+    """
+    if getattr(obj, "long_axis", None) is None or getattr(obj, "pose", "upright") != "upright":
+        return obj
+    b = ObjectModel.from_object(obj).bounds_m()
+    ext = b[1] - b[0]
+    if ext[2] > 1.5 * min(ext[0], ext[1]):
+        return obj.laid_on_side()
+    return obj
+
+
+@dataclass(frozen=True, eq=False)
+class StartLayout:
+    """Start poses of a trial (world, m, wxyz): the object's frame and the palm's URDF frame."""
+
+    object_model: ObjectModel | None
+    placed: Any | None  # the HouseholdObject as placed (e.g. laid on its side), or None
+    object_position_m: np.ndarray
+    object_wxyz: tuple[float, float, float, float]
+    palm_position_m: np.ndarray
+    palm_wxyz: tuple[float, float, float, float]
+
+
+def start_layout(design: GripperDesign, obj: Any | None, *, object_xy_m: Sequence[float] = (0.0, 0.0),
+                 rng: np.random.Generator | None = None) -> StartLayout:
+    """The start of a top-down trial; `rng` draws the placement jitter (None: no jitter)."""
+    finger_m = (design.knuckle_length_mm + design.proximal_length_mm + design.distal_length_mm) * 1e-3
+    x0, y0 = float(object_xy_m[0]), float(object_xy_m[1])
+    if obj is None:
+        return StartLayout(None, None, np.zeros(3), (1.0, 0.0, 0.0, 0.0),
+                           np.array([x0, y0, finger_m + TABLE_CLEARANCE_M]), DOWN_WXYZ)
+    placed = placed_object(obj)
+    om = ObjectModel.from_object(placed)
+    b = om.bounds_m()
+    ext = b[1] - b[0]
+    yaw_is_zero = bool(ext[0] <= ext[1])
+    yaw = 0.0 if yaw_is_zero else math.pi / 2  # longest footprint side along the joint axes
+    jx, jy, jyaw = ((rng.normal(0.0, 1.0, 3) * (PLACEMENT_JITTER_M, PLACEMENT_JITTER_M, YAW_JITTER_RAD))
+                    if rng is not None else (0.0, 0.0, 0.0))
+    yaw += float(jyaw)
+    centre = 0.5 * (b[0] + b[1])
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    off = (cy * centre[0] - sy * centre[1], sy * centre[0] + cy * centre[1])
+    obj_pos = np.array([x0 + float(jx) - off[0], y0 + float(jy) - off[1], -float(b[0][2]) + DROP_M])
+    obj_wxyz = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+    top = float(ext[2])
+    width_x = float(ext[0] if yaw_is_zero else ext[1])
+    gap_m = (design.palm_width_mm - design.link_thickness_mm) * 1e-3
+    if width_x > gap_m - 2 * FINGER_GAP_MARGIN_M:
+        palm_z = top + finger_m + TABLE_CLEARANCE_M  # cannot straddle it: fingertips above its top
+    else:
+        palm_z = max(finger_m + TABLE_CLEARANCE_M, top + PALM_CLEARANCE_M)
+    return StartLayout(om, placed, obj_pos, obj_wxyz, np.array([x0, y0, palm_z]), DOWN_WXYZ)
