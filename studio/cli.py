@@ -17,7 +17,7 @@ from studio.design import FIELD_SPECS, GripperDesign, apply_overrides, load_desi
 from studio.errors import StudioError
 
 #: Subcommand modules under studio/commands, in the order `studio --help` lists them.
-COMMAND_MODULES: tuple[str, ...] = ("design", "serve", "batch", "objects", "simulate", "compare")
+COMMAND_MODULES: tuple[str, ...] = ("design", "serve", "batch", "objects", "simulate", "compare", "export")
 
 
 class UsageError(StudioError):
