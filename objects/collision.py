@@ -85,9 +85,10 @@ def _decompose(mesh: trimesh.Trimesh, name: str) -> list[trimesh.Trimesh]:
         raise ObjectError(f"{name}: convex decomposition failed: {exc}") from exc
     if isinstance(parts, dict):
         parts = [parts]
-    hulls = [trimesh.convex.convex_hull(np.asarray(p["vertices"], dtype=float)) for p in parts
-             if len(p["vertices"]) >= 4]
-    hulls = [h for h in hulls if h.volume > 0]
+    with np.errstate(invalid="ignore", divide="ignore"):  # a flat sliver has no centre of mass
+        hulls = [trimesh.convex.convex_hull(np.asarray(p["vertices"], dtype=float)) for p in parts
+                 if len(p["vertices"]) >= 4]
+        hulls = [h for h in hulls if h.volume > 1e-9 * mesh.volume]
     if not hulls:
         raise ObjectError(f"{name}: convex decomposition returned no pieces")
     return hulls
