@@ -29,8 +29,9 @@ VHACD_PARAMS: dict[str, Any] = {
     "resolution": 100_000,
     "minimumVolumePercentErrorAllowed": 1.0,
     "maxNumVerticesPerCH": 48,
+    "asyncACD": False,  # one thread: the same mesh gives the same pieces
 }
-_CACHE_VERSION = "1"
+_CACHE_VERSION = "2"
 _memory: dict[str, list[trimesh.Trimesh]] = {}
 
 

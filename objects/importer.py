@@ -103,10 +103,9 @@ def _import(source: str | Path | bytes, label: str, filename: str | None, name: 
     _check_arguments(label, units, mass_g, density, max_triangles)
     data, fmt = _read(source, label, filename)
     messages: list[str] = []
-    mesh = _parse(data, fmt, label)
+    mesh = _parse(data, fmt, label, max_triangles)
     if len(mesh.faces) > max_triangles:
-        raise ObjectError(f"{label}: {len(mesh.faces)} triangles is more than the limit of {max_triangles}; "
-                          "simplify the mesh or raise max_triangles")
+        raise _too_many(label, len(mesh.faces), max_triangles)
     if len(mesh.faces) == 0:
         raise ObjectError(f"{label}: the file holds no triangles")
     if not np.all(np.isfinite(mesh.vertices)):
@@ -195,12 +194,19 @@ def _sniff(data: bytes, label: str) -> str:
                       f"{', '.join('.' + f for f in FORMATS)})")
 
 
-def _parse(data: bytes, fmt: str, label: str) -> trimesh.Trimesh:
+def _too_many(label: str, count: int, limit: int) -> ObjectError:
+    return ObjectError(f"{label}: {count} triangles is more than the limit of {limit}; "
+                       "simplify the mesh or raise max_triangles")
+
+
+def _parse(data: bytes, fmt: str, label: str, max_triangles: int) -> trimesh.Trimesh:
     if fmt == "stl" and data.lstrip()[:5].lower() != b"solid":
         # binary STL: the header's triangle count must match the size, else it is truncated
         if len(data) < 84:
             raise ObjectError(f"{label}: truncated binary STL ({len(data)} bytes, the header alone is 84)")
         count = int.from_bytes(data[80:84], "little")
+        if count > max_triangles and len(data) >= 84 + 50 * count:
+            raise _too_many(label, count, max_triangles)  # before parsing a huge file
         if len(data) < 84 + 50 * count:
             raise ObjectError(f"{label}: truncated binary STL: the header announces {count} triangles "
                               f"({84 + 50 * count} bytes) but the file has {len(data)} bytes")

@@ -225,11 +225,23 @@ def test_a_tiny_mesh_in_explicit_mm_is_too_small():
         import_mesh(_export(_box(2.0, 1.0, 1.0), "stl"), filename="tiny.stl", units="mm")
 
 
-def test_more_triangles_than_the_limit_is_refused_before_any_work():
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_more_triangles_than_the_limit_is_refused(fmt):
     ball = trimesh.creation.icosphere(4, 30.0)  # 5120 triangles
+    with pytest.raises(ObjectError, match=f"ball.{fmt}: 5120 triangles is more than the limit of 1000"):
+        import_mesh(_export(ball, fmt), filename=f"ball.{fmt}", max_triangles=1000)
+    assert len(import_mesh(_export(ball, fmt), filename=f"ball.{fmt}").object.mesh.faces) == 5120
+
+
+def test_a_binary_stl_over_the_limit_is_refused_from_its_header_before_parsing(monkeypatch):
+    data = _export(trimesh.creation.icosphere(4, 30.0), "stl")
+
+    def must_not_parse(*args, **kwargs):
+        raise AssertionError("parsed a file its header already ruled out")
+
+    monkeypatch.setattr(trimesh, "load", must_not_parse)
     with pytest.raises(ObjectError, match="ball.stl: 5120 triangles is more than the limit of 1000"):
-        import_mesh(_export(ball, "stl"), filename="ball.stl", max_triangles=1000)
-    assert len(import_mesh(_export(ball, "stl"), filename="ball.stl").object.mesh.faces) == 5120
+        import_mesh(data, filename="ball.stl", max_triangles=1000)
 
 
 def test_a_missing_file_is_an_object_error():

@@ -384,3 +384,20 @@ def test_cli_unknown_object_exits_2_with_the_list_of_names(capsys):
     err = capsys.readouterr().err
     assert err.startswith("error: unknown object 'teapot'") and "pet_bottle_500ml_empty" in err
     assert err.count("\n") == 1
+
+
+def test_objects_survive_pickling_for_the_process_pool():
+    import pickle
+
+    mug = get_object("mug")
+    copy = pickle.loads(pickle.dumps(mug))
+    assert copy.name == mug.name and copy.mesh.is_watertight
+    assert np.array_equal(copy.inertia_kg_m2, mug.inertia_kg_m2)
+    assert len(copy.collision_pieces()) == len(mug.collision_pieces())
+
+
+def test_the_package_re_exports_the_registry_and_the_importer():
+    import objects
+
+    assert objects.get_object is get_object and objects.list_objects is list_objects
+    assert callable(objects.import_mesh) and objects.HouseholdObject is HouseholdObject
