@@ -306,4 +306,4 @@ def palm_layout(d: GripperDesign) -> PalmLayout:
         if x_hole + r_cb + d.min_wall_mm < x_motor_near and x_hole + r_cb < size_y / 2 - 3.0:
             flange = f
             break
-    return PalmLayout(size=(size_x, size_y), depth=depth, boss_t=4.0, flange=flange, knuckle_screws=screws)
+    return PalmLayout(size=(size_x, size_y), depth=depth, boss_t=8.0, flange=flange, knuckle_screws=screws)

@@ -31,6 +31,8 @@ from cad.primitive import (
     chamfer_rect,
     check_resolution,
     checked,
+    coaxial,
+    coaxial_y,
     cylinder_y,
     cylinder_z,
     disk,
@@ -145,11 +147,8 @@ def _tongue_cutters(d: GripperDesign, j: geo.JointLayout, joint: str, pulley_r: 
     seat_r, seat_depth = geo.spring_seat(d, joint)
     spring = geo.torsion_spring(d, joint)
     y0, y1 = j.tongue_y0, j.tongue_y1
-    cut = [
-        cylinder_y(0.0, 0.0, j.bore_r, y0 - 0.5, y0 + j.pin_depth, res),
-        cylinder_y(0.0, 0.0, seat_r, y0 - 0.5, y0 + seat_depth, res),
-        cylinder_y(0.0, 0.0, j.magnet_r, y1 - j.magnet_depth, y1 + 0.5, res),
-    ]
+    cut = [coaxial_y(0.0, 0.0, [(j.bore_r, y0 - 0.5, y0 + j.pin_depth), (seat_r, y0 - 0.5, y0 + seat_depth),
+                                (j.magnet_r, y1 - j.magnet_depth, y1 + 0.5)], res)]
     # the spring's tongue leg: relaxed when the slot pair is 180° apart, i.e. at q = -preload
     a_t = math.radians(90.0 - spring.preload_deg)
     u = (math.cos(a_t), math.sin(a_t))
@@ -165,8 +164,7 @@ def _tongue_cutters(d: GripperDesign, j: geo.JointLayout, joint: str, pulley_r: 
 def _fan(origin_fn: Callable[[float], tuple[float, float]], limit_rad: float, half: float, reach: float,
          radius: float, res: str) -> CrossSection:
     """Region swept by a tendon that leaves the link along (sin q, -cos q) from origin_fn(q), q in [0, limit]."""
-    steps = max(2, int(math.ceil(limit_rad / (2 * math.acos(max(0.0, 1 - 0.3 * half / max(radius, 1e-3)))))) + 1)
-    qs = np.linspace(0.0, limit_rad, steps)
+    qs = np.linspace(0.0, limit_rad, _arc_steps(limit_rad, radius))
     n = segments(half, res)
     pieces = []
     for qa, qb in zip(qs[:-1], qs[1:], strict=True):
@@ -178,14 +176,29 @@ def _fan(origin_fn: Callable[[float], tuple[float, float]], limit_rad: float, ha
     return CrossSection.batch_boolean(pieces, OpType.Add)
 
 
+#: Largest inward sag [mm] of the polygonal groove bottom below its true circle.
+GROOVE_SAG_MM = 0.05
+
+
+def _arc_steps(angle_rad: float, radius: float) -> int:
+    """Points along an arc of `radius` so that its chords sag at most GROOVE_SAG_MM."""
+    step = 2 * math.acos(max(0.0, 1.0 - GROOVE_SAG_MM / max(radius, 1e-3)))
+    return max(2, int(math.ceil(angle_rad / step)) + 1)
+
+
 def _groove(j: geo.JointLayout, r: float, limit_deg: float, res: str) -> list[Manifold]:
-    """Tendon groove of pulley radius r: wrap arc, exit fan, anchor cross hole and knot pocket."""
+    """Tendon groove of pulley radius r: wrap arc, exit fan, anchor cross hole and knot pocket.
+
+    The groove is centred at r + clearance with half width d/2 + clearance, so its bottom lies at
+    r - d/2 and a seated tendon's centre line runs at the pulley radius r.
+    """
     a = j.groove_half
+    rc = r + j.clearance
     theta_a = geo.anchor_angle_rad(limit_deg)
-    n_arc = max(3, int(math.ceil((theta_a + math.radians(30)) / math.radians(12))))
-    arc = [(r * math.cos(t), r * math.sin(t)) for t in np.linspace(-math.radians(30), theta_a, n_arc)]
+    start = -math.radians(30)
+    arc = [(rc * math.cos(t), rc * math.sin(t)) for t in np.linspace(start, theta_a, _arc_steps(theta_a - start, rc))]
     reach = j.thickness + 2.0
-    fan = _fan(lambda q: (r * math.cos(q), r * math.sin(q)), math.radians(limit_deg), a, reach, r, res)
+    fan = _fan(lambda q: (rc * math.cos(q), rc * math.sin(q)), math.radians(limit_deg), a, reach, rc, res)
     anchor = arc[-1]
     cross = stroke([anchor, (-j.boss_r - 1.0, anchor[1])], a, res)
     sketch = stroke(arc, a, res) + fan + cross
@@ -254,7 +267,10 @@ def build_knuckle(d: GripperDesign, resolution: str = "draft") -> Part:
     side = rect(-r, 0.5, r, K) + _fork_end_xz(j, K, res)
     body = extrude_xz(side, -j.width / 2 - 1.0, j.width / 2 + 1.0) ^ extrude_yz(
         _fork_profile_yz(j, K + j.body_start, K, res), -r - 1.0, r + 1.0)
-    foot = extrude_xy(chamfer_rect(-r - 1.5, -j.width / 2 - ext, r + 1.5, j.width / 2 + ext, 1.5), 0.0, foot_t)
+    foot_outline = chamfer_rect(-r - 1.5, -j.width / 2 - ext, r + 1.5, j.width / 2 + ext, 1.5)
+    for sx, sy in screws:
+        foot_outline = foot_outline - disk(sx, sy, geo.KNUCKLE_SCREW_HOLE_MM / 2, res)
+    foot = extrude_xy(foot_outline, 0.0, foot_t)
     solid = union([body, foot])
     x0, y0, _, x1, y1, z1 = dr.channel
     od = dr.bearing[2]
@@ -266,7 +282,6 @@ def build_knuckle(d: GripperDesign, resolution: str = "draft") -> Part:
         box(x0, y0, -1.0, x1, y1, z1),
         capsule((dr.carriage_x + od / 2, j.groove_y, z_in), (d.proximal_pulley_radius_mm, j.groove_y, z_out), a, res),
         capsule((dr.carriage_x - od / 2, j.pass_y, z_in), (r_pass, j.pass_y, z_out), a, res),
-        *(cylinder_z(sx, sy, geo.KNUCKLE_SCREW_HOLE_MM / 2, -1.0, foot_t + 1.0, res) for sx, sy in screws),
         *_fork_cutters(d, j, K, "proximal", res),
     ]
     dims = {"press_bore_r": j.press_r, "fork_gap_mm": j.gap_y1 - j.gap_y0, "channel": dr.channel,
@@ -329,9 +344,9 @@ def build_carriage(d: GripperDesign, resolution: str = "draft") -> Part:
     cut = [
         box(-cx / 2 - 1.0, -bw / 2 - c, -od / 2 - c, cx / 2 + 1.0, bw / 2 + c, hi + 1.0),
         cylinder_y(0.0, 0.0, bore / 2, -cy / 2 - 1.0, cy / 2 + 1.0, res),
-        cylinder_z(0.0, 0.0, td / 2 + c, lo - 1.0, -od / 2 - c + 0.5, res),
-        cylinder_z(0.0, 0.0, 1.5 * td + c, -od / 2 - c - 1.5, -od / 2 - c + 0.5, res),
-        _cylinder_x(0.0, lo + 1.0 + td, td / 2 + c, -cx / 2 - 1.0, cx / 2 + 1.0, res),
+        coaxial([(td / 2 + c, lo - 1.0, -od / 2 - c + 0.5), (1.5 * td + c, -od / 2 - c - 1.5, -od / 2 - c + 0.5)], res),
+        # the cross anchor is 0.15 mm wider than the vertical hole it crosses: equal radii would be tangent
+        _cylinder_x(0.0, lo + 1.0 + td, td / 2 + c + 0.15, -cx / 2 - 1.0, cx / 2 + 1.0, res),
     ]
     dims = {"bearing": dr.bearing[0], "axle_bore_r": bore / 2, "bearing_od": od, "bearing_width": bw}
     return _finish("carriage", subtract(solid, cut), link_T_print(d, "carriage"), res, dims)
@@ -359,7 +374,8 @@ def build_spool(d: GripperDesign, resolution: str = "draft") -> Part:
 
 
 def _palm_finger_cutters(d: GripperDesign, res: str, pl: geo.PalmLayout) -> list[Manifold]:
-    """Finger 0's carriage channel, spool cavity, shaft hole, motor pocket, tendon exit, insert holes."""
+    """Finger 0's carriage channel, spool cavity, shaft hole, motor pocket and screws, tendon exit,
+    knuckle insert holes (finger frame)."""
     dr = geo.drive(d)
     c, td = d.print_clearance_mm, d.tendon_diameter_mm
     x0, y0, z0, x1, y1, _ = dr.channel
@@ -382,24 +398,26 @@ def _palm_finger_cutters(d: GripperDesign, res: str, pl: geo.PalmLayout) -> list
 
 def build_palm(d: GripperDesign, resolution: str = "draft") -> Part:
     """Palm: both fingers' motor pockets with shaft holes, carriage channels, tendon exits, knuckle
-    inserts, and a mounting flange with counterbored bolt holes for the arm (gripper frame, z <= 0)."""
+    inserts, and a mounting flange (the boss under the block) with bolt holes for the arm; the
+    bolt heads sit on the boss at the bottom of bores through the block (gripper frame, z <= 0)."""
     res = check_resolution(resolution)
     pl = geo.palm_layout(d)
     sx, sy = pl.size
-    block = extrude_xy(chamfer_rect(-sx / 2, -sy / 2, sx / 2, sy / 2, 4.0), -pl.depth, 0.0)
     name, pcd, hole, cbore, _, boss_d = pl.flange
     bottom = -pl.depth - pl.boss_t
-    boss = cylinder_z(0.0, 0.0, boss_d / 2, bottom, -pl.depth + 0.5, res)
-    solid = union([block, boss])
+    p = pcd / 2 / math.sqrt(2)
+    bolts = [(p, p), (-p, p), (-p, -p), (p, -p)]
+    outline = chamfer_rect(-sx / 2, -sy / 2, sx / 2, sy / 2, 4.0)
+    flange = disk(0.0, 0.0, boss_d / 2, res)
+    for hx, hy in bolts:
+        outline = outline - disk(hx, hy, cbore / 2, res)
+        flange = flange - disk(hx, hy, hole / 2, res)
+    solid = union([extrude_xy(outline, -pl.depth, 0.0), extrude_xy(flange, bottom, -pl.depth + 0.5)])
     finger = _palm_finger_cutters(d, res, pl)
     half = d.palm_width_mm / 2
     cut: list[Manifold] = []
-    for gripper_T_finger in (translation(-half, 0.0, 0.0), rot_z(math.pi) @ translation(-half, 0.0, 0.0)):
-        cut.extend(apply(c, gripper_T_finger) for c in finger)
-    p = pcd / 2 / math.sqrt(2)
-    for hx, hy in ((p, p), (-p, p), (-p, -p), (p, -p)):
-        cut.append(cylinder_z(hx, hy, hole / 2, bottom - 1.0, bottom + 8.5, res))
-        cut.append(cylinder_z(hx, hy, cbore / 2, bottom + 8.0, 1.0, res))
+    for g_T_f in (translation(-half, 0.0, 0.0), rot_z(math.pi) @ translation(-half, 0.0, 0.0)):
+        cut.extend(apply(c, g_T_f) for c in finger)
     dims = {"size_x": sx, "size_y": sy, "depth": pl.depth, "flange": name, "boss_t": pl.boss_t}
     return _finish("palm", subtract(solid, cut), link_T_print(d, "palm"), res, dims)
 

@@ -168,6 +168,17 @@ def cylinder_z(cx: float, cy: float, radius: float, z0: float, z1: float, resolu
     return solid.translate((cx, cy, z0))
 
 
+def coaxial(steps: Sequence[tuple[float, float, float]], resolution: str) -> Manifold:
+    """Coaxial cylinders (radius, z0, z1) on the z axis as one revolved solid: a stepped bore is one cutter."""
+    rects = [np.array([(0.0, z0), (r, z0), (r, z1), (0.0, z1)]) for r, z0, z1 in steps]
+    return Manifold.revolve(CrossSection(rects), segments(max(r for r, _, _ in steps), resolution))
+
+
+def coaxial_y(cx: float, cz: float, steps: Sequence[tuple[float, float, float]], resolution: str) -> Manifold:
+    """Coaxial cylinders (radius, y0, y1) on an axis parallel to y through (cx, cz)."""
+    return apply(coaxial(steps, resolution), translation(cx, 0.0, cz) @ rot_x(-math.pi / 2))
+
+
 def capsule(a: Sequence[float], b: Sequence[float], radius: float, resolution: str) -> Manifold:
     """The convex hull of two spheres: a round channel from point a to point b."""
     n = segments(radius, resolution)
