@@ -88,8 +88,8 @@ def pet_bottle_profile(steps: int) -> np.ndarray:
     Engineering assumption, sized on a common 500 mL bottle: body Ø65 to 120 mm, an elliptical
     shoulder to the Ø27 neck at 172 mm, a Ø33 neck support ring, a Ø30 cap to 205 mm.
     """
-    base = shape.quarter_arc(29.5, 3.0, 3.0, 3.0, -90.0, 0.0, steps)  # rounded heel
-    shoulder = shape.quarter_arc(13.5, 120.0, 19.0, 52.0, 0.0, 90.0, 2 * steps)
+    base = shape.elliptical_arc(29.5, 3.0, 3.0, 3.0, -90.0, 0.0, steps)  # rounded heel
+    shoulder = shape.elliptical_arc(13.5, 120.0, 19.0, 52.0, 0.0, 90.0, 2 * steps)
     neck = [(13.5, 175.0), (16.5, 175.0), (16.5, 177.5), (13.5, 177.5), (13.5, 184.0)]
     cap = [(15.0, 184.0), (15.0, 204.0), (14.0, 205.0), (0.0, 205.0)]
     return np.vstack([[[0.0, 0.0]], base, shoulder, neck, cap])
@@ -101,7 +101,7 @@ def soda_can_profile(steps: int) -> np.ndarray:
     Engineering assumption after the common 330 mL can: a Ø50 standing ring, the body, a tapered
     neck to the Ø55 lid. The domed recess under the base is filled (it never touches a finger).
     """
-    heel = shape.quarter_arc(27.1, 7.0, 6.0, 7.0, -90.0, 0.0, steps)
+    heel = shape.elliptical_arc(27.1, 7.0, 6.0, 7.0, -90.0, 0.0, steps)
     return np.vstack([[[0.0, 0.0]], [[25.0, 0.0]], heel[1:], [[33.1, 101.0], [28.5, 110.5], [27.5, 115.0],
                                                               [0.0, 115.0]]])
 

@@ -126,7 +126,7 @@ def polygon_area_ratio(segments: int) -> float:
     return segments / (2.0 * math.pi) * math.sin(2.0 * math.pi / segments)
 
 
-def quarter_arc(cr: float, cz: float, ar: float, az: float, a0_deg: float, a1_deg: float,
+def elliptical_arc(cr: float, cz: float, ar: float, az: float, a0_deg: float, a1_deg: float,
                 steps: int) -> np.ndarray:
     """Points (r, z) on an elliptical arc centred (cr, cz) with semi-axes (ar, az), both ends included."""
     a = np.radians(np.linspace(a0_deg, a1_deg, steps + 1))
