@@ -186,3 +186,13 @@ def test_loading_a_file_that_is_not_a_trajectory_names_the_file(tmp_path):
     bad.write_bytes(b"not an npz")
     with pytest.raises(SimulationError, match="junk.npz"):
         Trajectory.load(bad)
+
+
+@pytest.mark.slow
+def test_pick_and_place_with_the_arm_puts_the_empty_bottle_down_at_the_target():
+    traj = run_trial(GripperDesign(), get_object("pet_bottle_500ml_empty"), "pick_place", seed=0)
+    assert traj.outcome == "placed", traj.reason
+    assert traj.metrics["placement_error_mm"] < 30.0
+    assert traj.metrics["carried_mm"] > 250.0
+    assert "xArm6" in traj.metadata["arm"]
+    assert [n for n in traj.body_names if n.startswith("arm_")][-1] == "arm_link6"

@@ -29,6 +29,8 @@ DROP_M = 2e-4
 #: Seeded placement jitter of the object (1 sigma).
 PLACEMENT_JITTER_M = 0.001
 YAW_JITTER_RAD = math.radians(1.0)
+#: Hull vertices kept per collision piece (see `thin_hull`).
+MAX_HULL_VERTICES = 256
 
 
 @dataclass(frozen=True)
@@ -41,13 +43,18 @@ class ObjectModel:
     com_m: np.ndarray
     inertia_kg_m2: np.ndarray
     friction_ratio: float
+    #: How far the thinned hulls lie inside the object's own pieces at most [m].
+    hull_deviation_m: float = 0.0
 
     @classmethod
     def from_object(cls, obj: Any) -> ObjectModel:
         pieces = []
+        deviation = 0.0
         for piece in obj.collision_pieces():
-            verts = np.asarray(getattr(piece, "vertices", piece), dtype=float)
-            pieces.append(verts * 1e-3)
+            verts = np.asarray(getattr(piece, "vertices", piece), dtype=float) * 1e-3
+            thin, dev = thin_hull(verts, MAX_HULL_VERTICES)
+            pieces.append(thin)
+            deviation = max(deviation, dev)
         return cls(
             name=str(getattr(obj, "name", "object")),
             pieces_m=pieces,
@@ -55,11 +62,38 @@ class ObjectModel:
             com_m=np.asarray(obj.center_of_mass_mm, dtype=float) * 1e-3,
             inertia_kg_m2=np.asarray(obj.inertia_kg_m2, dtype=float),
             friction_ratio=float(obj.friction_ratio),
+            hull_deviation_m=deviation,
         )
 
     def bounds_m(self) -> np.ndarray:
         v = np.concatenate(self.pieces_m)
         return np.stack([v.min(axis=0), v.max(axis=0)])
+
+
+def thin_hull(points: np.ndarray, max_vertices: int) -> tuple[np.ndarray, float]:
+    """At most `max_vertices` of a point set's hull vertices, spread by farthest-point sampling.
+
+    Returns the kept points and how far the original points lie outside their hull [same unit].
+    Bullet's convex-convex tests cost in proportion to the hull's vertices; a library bottle's
+    body has 1536, and 256 of them change the surface by a fraction of a millimetre.
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        v = points[ConvexHull(points).vertices]
+    except QhullError:
+        return points, 0.0  # flat or degenerate: leave it to pybullet (which will say so)
+    if len(v) <= max_vertices:
+        return v, 0.0
+    chosen = [int(np.argmax(np.linalg.norm(v - v.mean(axis=0), axis=1)))]
+    dist = np.linalg.norm(v - v[chosen[0]], axis=1)
+    for _ in range(max_vertices - 1):
+        i = int(np.argmax(dist))
+        chosen.append(i)
+        dist = np.minimum(dist, np.linalg.norm(v - v[i], axis=1))
+    kept = v[np.sort(np.array(chosen))]
+    eq = ConvexHull(kept).equations
+    return kept, max(float((points @ eq[:, :3].T + eq[:, 3]).max()), 0.0)
 
 
 def placed_object(obj: Any) -> Any:
@@ -72,8 +106,8 @@ def placed_object(obj: Any) -> Any:
     """
     if getattr(obj, "long_axis", None) is None or getattr(obj, "pose", "upright") != "upright":
         return obj
-    b = ObjectModel.from_object(obj).bounds_m()
-    ext = b[1] - b[0]
+    v = np.concatenate([np.asarray(getattr(p, "vertices", p), dtype=float) for p in obj.collision_pieces()])
+    ext = v.max(axis=0) - v.min(axis=0)
     if ext[2] > 1.5 * min(ext[0], ext[1]):
         return obj.laid_on_side()
     return obj

@@ -23,9 +23,9 @@ from studio.sim import world as pbw
 from studio.sim.actuation import FingerDrive
 from studio.sim.layout import DOWN_WXYZ as DOWN_WXYZ  # re-exported: the studio's layout preview reads them
 from studio.sim.layout import FINGER_GAP_MARGIN_M as FINGER_GAP_MARGIN_M
+from studio.sim.layout import MAX_HULL_VERTICES, ObjectModel, start_layout
 from studio.sim.layout import PALM_CLEARANCE_M as PALM_CLEARANCE_M
 from studio.sim.layout import TABLE_CLEARANCE_M as TABLE_CLEARANCE_M
-from studio.sim.layout import ObjectModel, start_layout
 from studio.sim.layout import placed_object as placed_object
 from studio.sim.trajectory import Trajectory
 
@@ -94,7 +94,7 @@ class Scene:
     """
 
     def __init__(self, design: GripperDesign, obj: Any | None, *, mechanism: str | None = None, seed: int = 0,
-                 gripper_pose: tuple[Sequence[float], Sequence[float]] | None = None,
+                 gripper_pose: tuple[pbw.Vec, Sequence[float]] | None = None,
                  object_xy_m: Sequence[float] = (0.0, 0.0), jitter: bool = True,
                  time_step_s: float = pbw.TIME_STEP_S, solver_iterations: int = pbw.SOLVER_ITERATIONS) -> None:
         self.design = design
@@ -393,7 +393,9 @@ class Scene:
             "object": self.object_model.name if self.object_model else None, "trial": trial, "seed": self.seed,
             "time_step_s": self.dt, "solver_iterations": self.world.solver_iterations,
             "record_period_s": RECORD_PERIOD_S, "table": "true plane (GEOM_PLANE) at z = 0",
-            "object_shape": "convex collision pieces of the object", "physics_steps": self.steps,
+            "object_shape": "the object's convex collision pieces, each thinned to at most "
+                            f"{MAX_HULL_VERTICES} hull vertices", "physics_steps": self.steps,
+            "object_hull_deviation_mm": (self.object_model.hull_deviation_m * 1e3) if self.object_model else 0.0,
             "max_joint_limit_violation_rad": self.max_limit_violation_rad,
             "pose_frame": "URDF link frame (object: mesh frame, origin at the resting base centre)",
             "max_tendon_force_n": self.drives[0].max_force_n,
