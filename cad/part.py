@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 import trimesh
-from manifold3d import OpType
+from manifold3d import JoinType
 
 from cad import layout as geo
 from cad.primitive import (
@@ -163,17 +163,16 @@ def _tongue_cutters(d: GripperDesign, j: geo.JointLayout, joint: str, pulley_r: 
 
 def _fan(origin_fn: Callable[[float], tuple[float, float]], limit_rad: float, half: float, reach: float,
          radius: float, res: str) -> CrossSection:
-    """Region swept by a tendon that leaves the link along (sin q, -cos q) from origin_fn(q), q in [0, limit]."""
+    """Region swept by a tendon of half width `half` that leaves the link along (sin q, -cos q) from
+    origin_fn(q), for q in [0, limit]: the quads between consecutive tangent lines, offset by `half`."""
     qs = np.linspace(0.0, limit_rad, _arc_steps(limit_rad, radius))
-    n = segments(half, res)
-    pieces = []
+    quads = []
     for qa, qb in zip(qs[:-1], qs[1:], strict=True):
-        pts = []
-        for q in (qa, qb):
-            ox, oz = origin_fn(float(q))
-            pts += [(ox, oz), (ox + reach * math.sin(q), oz - reach * math.cos(q))]
-        pieces.append(CrossSection.batch_hull([CrossSection.circle(half, n).translate(p) for p in pts]))
-    return CrossSection.batch_boolean(pieces, OpType.Add)
+        (ax, az), (bx, bz) = origin_fn(float(qa)), origin_fn(float(qb))
+        quads.append(np.array([(ax, az), (ax + reach * math.sin(qa), az - reach * math.cos(qa)),
+                               (bx + reach * math.sin(qb), bz - reach * math.cos(qb)), (bx, bz)]))
+    swept = CrossSection([polygon(q).to_polygons()[0] for q in quads])
+    return swept.offset(half, JoinType.Round, 2.0, segments(half, res))
 
 
 #: Largest inward sag [mm] of the polygonal groove bottom below its true circle.
@@ -195,10 +194,13 @@ def _groove(j: geo.JointLayout, r: float, limit_deg: float, res: str) -> list[Ma
     a = j.groove_half
     rc = r + j.clearance
     theta_a = geo.anchor_angle_rad(limit_deg)
-    start = -math.radians(30)
-    arc = [(rc * math.cos(t), rc * math.sin(t)) for t in np.linspace(start, theta_a, _arc_steps(theta_a - start, rc))]
+    limit = math.radians(limit_deg)
+    # the wrap arc shares the fan's angle grid so their polygonal floors coincide
+    step = limit / (_arc_steps(limit, rc) - 1)
+    ks = range(-int(math.ceil(math.radians(30) / step)), int(math.ceil(theta_a / step)) + 1)
+    arc = [(rc * math.cos(k * step), rc * math.sin(k * step)) for k in ks]
     reach = j.thickness + 2.0
-    fan = _fan(lambda q: (rc * math.cos(q), rc * math.sin(q)), math.radians(limit_deg), a, reach, rc, res)
+    fan = _fan(lambda q: (rc * math.cos(q), rc * math.sin(q)), limit, a, reach, rc, res)
     anchor = arc[-1]
     cross = stroke([anchor, (-j.boss_r - 1.0, anchor[1])], a, res)
     sketch = stroke(arc, a, res) + fan + cross
