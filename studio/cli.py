@@ -17,7 +17,9 @@ from studio.design import FIELD_SPECS, GripperDesign, apply_overrides, load_desi
 from studio.errors import StudioError
 
 #: Subcommand modules under studio/commands, in the order `studio --help` lists them.
-COMMAND_MODULES: tuple[str, ...] = ("design", "serve", "batch", "objects", "simulate", "compare", "export")
+COMMAND_MODULES: tuple[str, ...] = (
+    "design", "serve", "batch", "objects", "simulate", "compare", "export", "plan",
+)
 
 
 class UsageError(StudioError):

@@ -218,6 +218,14 @@ def _close_one_finger(mech: FingerMechanism, geom: FingerGeometry, pts: np.ndarr
                 bl.append(tuple(blocked))
                 end_reason = "both links blocked"
                 break
+            if blocked[1]:
+                # The object is held fixed: turning the proximal further would push the touching
+                # distal into it (GraspIt!'s auto-grasp rule; the paper's Fig. 10, right).
+                qs.append(st.q_rad)
+                fs.append(st.tendon_force_n if math.isfinite(st.tendon_force_n) else f_max)
+                bl.append(tuple(blocked))
+                end_reason = "distal contact stops the finger"
+                break
             # continue from the contact travel with the link held
             st = state_at(float(u))
             if st.tendon_force_n > f_max:

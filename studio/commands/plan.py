@@ -1,0 +1,112 @@
+"""`studio plan`: build a grasp pool over the object library and print its per-object summary."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable
+from typing import Any
+
+from studio.cli import UsageError, add_design_options, add_json_option, design_from_args, emit
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "plan", help="plan a grasp pool over the object library (object-slicing planner)",
+        description="Plan grasps with the object-slicing planner on library objects, score them with the "
+        "wrench-space volume and epsilon, print a summary per object and optionally save the pool (.npz).")
+    add_design_options(p)
+    p.add_argument("--objects", default="all", metavar="all|NAME,...",
+                   help="objects to plan on: 'all' (default) or comma-separated library names")
+    p.add_argument("--per-object", type=int, default=42, metavar="N",
+                   help="grasps wanted per object (default 42: the paper's 760 over 18 objects)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="planner seed (default 0)")
+    p.add_argument("--mechanism", default=None, metavar="NAME", help="override the design's mechanism")
+    p.add_argument("--out", default=None, metavar="FILE", help="save the pool as .npz")
+    add_json_option(p)
+    p.set_defaults(handler=_plan)
+
+
+def _object_names(spec: str) -> list[str]:
+    from objects.library import get_object, object_names
+
+    if spec.strip() == "all":
+        return object_names()
+    names = [n.strip() for n in spec.split(",") if n.strip()]
+    if not names:
+        raise UsageError("--objects: give 'all' or comma-separated object names")
+    for n in names:
+        get_object(n)  # raises ObjectError naming the known objects
+    return names
+
+
+def _plan(args: argparse.Namespace) -> int:
+    from studio.grasp.pool import build_pool
+
+    if args.per_object < 1:
+        raise UsageError(f"--per-object {args.per_object}: must be at least 1")
+    design = design_from_args(args)
+    if args.mechanism is not None:
+        design = design.replace(mechanism=args.mechanism)
+    names = _object_names(args.objects)
+    start = time.perf_counter()
+    with _ProgressBar(len(names), enabled=sys.stderr.isatty() and not args.json) as progress:
+        pool = build_pool(design, names, args.per_object, seed=args.seed, progress=progress)
+    elapsed = time.perf_counter() - start
+    saved = str(pool.save(args.out)) if args.out else None
+    rows = [r.to_dict() for r in pool.summary()]
+    data = {"num_grasps": len(pool), "num_objects": len(names), "total_quality": pool.total_quality(),
+            "force_closed_ratio": float(pool.force_closure.mean()) if len(pool) else 0.0,
+            "contacts": pool.contact_link_counts(), "seconds": elapsed, "seed": args.seed,
+            "mechanism": design.mechanism, "out": saved, "objects": rows}
+    emit(args, data, _format(data))
+    return 0
+
+
+def _format(data: dict) -> str:
+    head = f"{'object':24s} {'grasps':>6s} {'fc':>5s} {'vol mean':>10s} {'vol max':>10s} {'eps mean':>9s} " \
+           f"{'eps max':>9s} {'Q':>10s}"
+    lines = [head, "-" * len(head)]
+    for r in data["objects"]:
+        lines.append(f"{r['name']:24s} {r['num_grasps']:6d} {r['force_closed_ratio']:5.2f} {r['volume_mean']:10.3e} "
+                     f"{r['volume_max']:10.3e} {r['epsilon_mean']:9.4f} {r['epsilon_max']:9.4f} {r['quality']:10.3e}")
+    c = data["contacts"]
+    lines.append("-" * len(head))
+    lines.append(f"{data['num_grasps']} grasps on {data['num_objects']} objects in {data['seconds']:.1f} s "
+                 f"({data['mechanism']}); force-closed {data['force_closed_ratio']:.0%}; "
+                 f"Q = {data['total_quality']:.4g} (force-closed volumes summed)")
+    lines.append(f"contacts per grasp: 2: {c['2_contacts']}, 3: {c['3_contacts']}, 4: {c['4_contacts']}")
+    if data["out"]:
+        lines.append(f"pool saved to {data['out']}")
+    return "\n".join(lines)
+
+
+class _ProgressBar:
+    """A rich progress bar on stderr when enabled, else a silent no-op; yields `progress(done, total)`."""
+
+    def __init__(self, total: int, enabled: bool) -> None:
+        self.total = total
+        self.enabled = enabled
+        self._bar: Any = None
+        self._task: Any = None
+
+    def __enter__(self) -> Callable[[int, int], None]:
+        if self.enabled:
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self._bar = Progress(TextColumn("planning"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                                 console=Console(file=sys.stderr), transient=True)
+            self._bar.start()
+            self._task = self._bar.add_task("plan", total=self.total)
+
+        def progress(done: int, total: int) -> None:
+            if self._bar is not None and self._task is not None:
+                self._bar.update(self._task, completed=done, total=total)
+
+        return progress
+
+    def __exit__(self, *exc: object) -> None:
+        if self._bar is not None:
+            self._bar.stop()

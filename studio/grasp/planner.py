@@ -1,0 +1,339 @@
+"""Object-slicing grasp planner: slices -> planar closings -> 3-D grasps with quality (mm, object frame).
+
+A reconstruction of the paper's planner (its ref. [18], arXiv 1907.09142, "A novel object
+slicing based grasp planner ...", whose full text could not be read; notes/anchors.md §1 and §8).
+What is reconstructed, step by step:
+
+1. Slice the object along its three principal axes of inertia with parallel planes
+   (`studio.grasp.slicing`, trimesh sections), keeping each slice's outline.
+2. Keep the slices that fit the aperture: the outline's narrowest caliper width must pass between
+   the open fingers' inner faces (palm width - link thickness, less a clearance).
+3. Sample, for a kept slice, an approach direction in its plane (the gripper's +z), a palm gap
+   (distance from the palm face to the outline) and a lateral offset of the outline's centre from
+   the palm centre. The gripper's joint axes (y) are the slice normal.
+4. Close both fingers in the plane with the design's mechanism and closing law against the
+   outline (`studio.grasp.closing`, the batched form of `studio.planar.close_against_outline`):
+   contact points and inward normals on the outline, joint angles and their history.
+5. Lift to 3-D (gripper pose `object_T_gripper`, contacts in the object frame, each at the
+   out-of-plane depth of the cross-section it lies on) and reject candidates whose fingers
+   overlap each other, that leave a finger without contact, or whose palm, knuckles or links dip
+   below the table (the object frame's z = 0 plane) in the open pose or anywhere along the
+   closing. Out-of-plane collisions with the object are excluded by construction: the outline is
+   the union of the cross-sections across the link width (`studio.grasp.slicing`).
+6. Score each grasp with the wrench-space quality (`studio.grasp.quality`).
+
+Not in the reconstruction: the approach motion itself (only the open and closing configurations
+are checked against the table and the object), and other fingers' contact with the object's far
+side out of the plane. Deterministic for a seed: candidates are drawn from
+`numpy.random.default_rng((seed, crc32(object name)))` and taken in draw order.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import trimesh
+
+from studio.design import GripperDesign
+from studio.errors import GraspError
+from studio.grasp.closing import END_REASONS, BatchClosing, ClosingModel, close_outlines, link_rectangles
+from studio.grasp.quality import GraspQuality, evaluate_grasp
+from studio.grasp.slicing import Slice, slice_mesh
+
+#: Depth of the palm body behind the palm face (it carries the motors), for the table check.
+PALM_DEPTH_MM = 40.0
+#: Clearance between the outline and each open finger's inner face for a slice to "fit".
+FIT_CLEARANCE_MM = 1.0
+#: Palm gaps are drawn from [PALM_GAP_MIN_MM, PALM_GAP_MAX_RATIO * finger length].
+PALM_GAP_MIN_MM = 1.0
+PALM_GAP_MAX_RATIO = 0.6
+#: Allowed dip of the gripper below the table plane.
+TABLE_TOL_MM = 1e-6
+#: Candidates are closed in batches of at least this many.
+MIN_BATCH = 48
+#: Give up on an object after this many candidates per requested grasp.
+MAX_CANDIDATES_PER_GRASP = 12
+
+
+@dataclass(frozen=True, eq=False)
+class Grasp:
+    """One planned grasp: the gripper pose, contacts in the object frame, joint history, quality."""
+
+    object_name: str
+    object_T_gripper: np.ndarray  # (4, 4), mm
+    slice_axis: int
+    slice_offset_mm: float
+    approach_rad: float
+    palm_gap_mm: float
+    lateral_offset_mm: float
+    contact_points_mm: np.ndarray  # (k, 3) object frame
+    contact_normals: np.ndarray  # (k, 3) inward (force on the object)
+    contact_finger: np.ndarray  # (k,) 0 or 1
+    contact_link: np.ndarray  # (k,) 0 proximal, 1 distal
+    contact_along_mm: np.ndarray  # (k,) distance of the contact from the link's joint
+    q_final_rad: np.ndarray  # (2 fingers, 2 joints)
+    q_history_rad: np.ndarray  # (H, 2, 2)
+    free_mask: np.ndarray  # (H, 2): before any link of that finger was blocked
+    end_reasons: tuple[str, str]
+    friction_ratio: float
+    quality: GraspQuality
+
+    @property
+    def num_contacts(self) -> int:
+        return len(self.contact_points_mm)
+
+    def contact_links(self) -> set[tuple[int, str]]:
+        return {(int(f), ("proximal", "distal")[int(k)]) for f, k in zip(self.contact_finger, self.contact_link,
+                                                                           strict=True)}
+
+
+@dataclass(frozen=True)
+class _Target:
+    name: str
+    mesh: trimesh.Trimesh
+    center_mm: np.ndarray
+    max_radius_mm: float
+    friction_ratio: float
+
+
+def object_name(obj: Any) -> str:
+    """The name grasps of `obj` carry: a library object's name, or a mesh's metadata name."""
+    if isinstance(obj, trimesh.Trimesh):
+        return str(obj.metadata.get("name", "mesh"))
+    return str(getattr(obj, "name", type(obj).__name__))
+
+
+def _target(obj: Any, design: GripperDesign, friction_ratio: float | None) -> _Target:
+    if isinstance(obj, trimesh.Trimesh):
+        mesh, name, com = obj, object_name(obj), np.asarray(obj.center_mass, dtype=float)
+        mu = design.finger_friction_ratio
+    elif hasattr(obj, "mesh") and hasattr(obj, "name"):
+        mesh, name = obj.mesh, str(obj.name)
+        com = np.asarray(getattr(obj, "center_of_mass_mm", mesh.center_mass), dtype=float)
+        mu = float(getattr(obj, "friction_ratio", design.finger_friction_ratio))
+    else:
+        raise GraspError(f"cannot plan on {type(obj).__name__}: pass a trimesh.Trimesh or a HouseholdObject")
+    if not mesh.is_watertight:
+        raise GraspError(f"object {name!r}: the mesh is not watertight, its slices would not close")
+    if friction_ratio is not None:
+        mu = float(friction_ratio)
+    radius = float(np.linalg.norm(mesh.vertices - com, axis=1).max())
+    return _Target(name, mesh, com, radius, mu)
+
+
+def aperture_mm(design: GripperDesign) -> float:
+    """Free width between the open fingers' inner faces."""
+    return design.palm_width_mm - design.link_thickness_mm
+
+
+def fitting_slices(design: GripperDesign, mesh: trimesh.Trimesh) -> list[Slice]:
+    """Slices whose narrowest width passes between the open fingers and that leave room for the
+    finger's width on the object (not within half a link width of the object's ends)."""
+    out = []
+    room = aperture_mm(design) - 2 * FIT_CLEARANCE_MM
+    half_w = design.link_width_mm / 2
+    for s in slice_mesh(mesh, design.link_width_mm):
+        proj = (mesh.vertices - mesh.center_mass) @ s.normal
+        if s.offset_mm - half_w < proj.min() or s.offset_mm + half_w > proj.max():
+            continue
+        if s.min_width_mm < room:
+            out.append(s)
+    return out
+
+
+def plan_grasps(design: GripperDesign, obj: Any, *, num_grasps: int = 42, seed: int = 0,
+                mechanism: str | None = None, friction_ratio: float | None = None,
+                lateral_offset_ratio: float = 1.0) -> list[Grasp]:
+    """Plan up to `num_grasps` feasible grasps of one object (fewer if the object allows fewer).
+
+    Args:
+        design: the gripper design (its links, mechanism, motor and friction).
+        obj: a `HouseholdObject` (name, mesh, centre of mass, friction against PLA) or a bare
+            watertight `trimesh.Trimesh` in mm, z up, resting on z = 0 (μ = the design's finger
+            friction, centre = the mesh's centre of mass).
+        num_grasps: grasps wanted.
+        seed: candidate sampling seed; the same seed gives the same grasps.
+        mechanism: override the design's mechanism.
+        friction_ratio: override the contact friction μ.
+        lateral_offset_ratio: how far off centre the outline may sit, as a fraction of the room left
+            between the open fingers (0: always centred between them).
+
+    Returns:
+        Feasible grasps in candidate-draw order, each with its quality.
+    """
+    if num_grasps < 0:
+        raise GraspError(f"num_grasps={num_grasps} must be >= 0")
+    if not 0.0 <= lateral_offset_ratio <= 1.0:
+        raise GraspError(f"lateral_offset_ratio={lateral_offset_ratio} must be within 0 to 1")
+    target = _target(obj, design, friction_ratio)
+    slices = fitting_slices(design, target.mesh)
+    if not slices or num_grasps == 0:
+        return []
+    angles = _fitting_angles(slices, aperture_mm(design) - 2 * FIT_CLEARANCE_MM)
+    slices = [sl for sl, a in zip(slices, angles, strict=True) if len(a)]
+    angles = [a for a in angles if len(a)]
+    if not slices:
+        return []
+    rng = np.random.default_rng((int(seed), zlib.crc32(target.name.encode())))
+    finger_len = design.knuckle_length_mm + design.proximal_length_mm + design.distal_length_mm
+    out: list[Grasp] = []
+    tried = 0
+    budget = MAX_CANDIDATES_PER_GRASP * max(num_grasps, 1)
+    while len(out) < num_grasps and tried < budget:
+        batch = max(MIN_BATCH, 2 * (num_grasps - len(out)))
+        cands = _draw(rng, angles, batch, finger_len)
+        cands[:, 3] *= lateral_offset_ratio
+        tried += batch
+        out.extend(_evaluate(design, target, slices, cands, mechanism, num_grasps - len(out)))
+    return out[:num_grasps]
+
+
+#: Approach-angle bins per slice in which the outline's width across the gripper is tested.
+NUM_ANGLE_BINS = 180
+
+
+def _fitting_angles(slices: list[Slice], room: float) -> list[np.ndarray]:
+    """Per slice, the approach-angle bin centres at which the outline passes between the fingers."""
+    theta = (np.arange(NUM_ANGLE_BINS) + 0.5) * 2 * np.pi / NUM_ANGLE_BINS
+    x_dirs = np.stack([-np.sin(theta), np.cos(theta)], axis=1)
+    return [theta[s.width_mm(x_dirs) < room] for s in slices]
+
+
+def _draw(rng: np.random.Generator, angles: list[np.ndarray], n: int, finger_len: float) -> np.ndarray:
+    """Candidates (n, 4): slice index, approach angle, palm gap, lateral offset fraction.
+
+    The slice is uniform over the fitting slices, the approach angle uniform within the angle bins
+    where that slice fits, the palm gap uniform in [PALM_GAP_MIN_MM, PALM_GAP_MAX_RATIO x finger
+    length] and the lateral offset uniform over the room left between the open fingers.
+    """
+    idx = rng.integers(0, len(angles), n)
+    pick = rng.random(n)
+    jitter = rng.uniform(-0.5, 0.5, n) * 2 * np.pi / NUM_ANGLE_BINS
+    theta = np.array([angles[i][int(p * len(angles[i]))] for i, p in zip(idx, pick, strict=True)]) + jitter
+    gap = rng.uniform(PALM_GAP_MIN_MM, max(PALM_GAP_MIN_MM + 1.0, PALM_GAP_MAX_RATIO * finger_len), n)
+    lateral = rng.uniform(-1.0, 1.0, n)
+    return np.stack([idx, theta, gap, lateral], axis=1)
+
+
+def _frames(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Gripper x and z axes in slice coordinates for approach angles theta (…, 2 each)."""
+    z = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+    x = np.stack([-np.sin(theta), np.cos(theta)], axis=-1)
+    return x, z
+
+
+def _evaluate(design: GripperDesign, target: _Target, slices: list[Slice], cands: np.ndarray,
+              mechanism: str | None, wanted: int) -> list[Grasp]:
+    room = aperture_mm(design) - 2 * FIT_CLEARANCE_MM
+    static = _static_rectangles(design)
+    model = ClosingModel.from_design(design, mechanism)
+    open_corners = np.concatenate([static.reshape(-1, 2), link_rectangles(model, np.zeros((2, 2))).reshape(-1, 2)])
+    pts_list: list[np.ndarray] = []
+    nrm_list: list[np.ndarray] = []
+    seg_list: list[np.ndarray] = []
+    kept: list[int] = []
+    origins: list[np.ndarray] = []
+    poses: list[np.ndarray] = []
+    for c, (si, theta, gap, lat) in enumerate(cands):
+        s = slices[int(si)]
+        xg, zg = _frames(np.array(theta))
+        xs = s.hull_mm @ xg
+        width = float(xs.max() - xs.min())
+        if width >= room:
+            continue
+        offset = float(lat) * (room - width) / 2  # outline centre from the palm centre, still fitting
+        zs = s.hull_mm @ zg
+        ox = 0.5 * float(xs.max() + xs.min()) - offset
+        oz = float(zs.min()) - float(gap)
+        origin = ox * xg + oz * zg
+        pose = _pose(s, float(theta), origin)
+        if _lowest_z(design, pose[None], open_corners)[0] < -TABLE_TOL_MM:
+            continue  # the open gripper already dips below the table
+        rel = s.points_mm - origin
+        pts_list.append(np.stack([rel @ xg, rel @ zg], axis=1))
+        nrm_list.append(np.stack([s.normals @ xg, s.normals @ zg], axis=1))
+        seg_list.append(np.full(len(rel), len(kept)))
+        kept.append(c)
+        origins.append(origin)
+        poses.append(pose)
+    if not kept:
+        return []
+    res = close_outlines(design, np.concatenate(pts_list), np.concatenate(nrm_list), np.concatenate(seg_list),
+                         len(kept), mechanism=mechanism)
+    touches = np.asarray(res.contact_mask.any(axis=2))
+    ok = ~res.initial_overlap & ~res.fingers_collide & touches.all(axis=1)
+    idx = np.flatnonzero(ok)
+    if len(idx):
+        links = link_rectangles(model, res.q_history_rad[idx]).reshape(len(idx), -1, 2)
+        lowest = _lowest_z(design, np.stack([poses[j] for j in idx]), links)
+        idx = idx[lowest >= -TABLE_TOL_MM]
+    grasps: list[Grasp] = []
+    for j in idx[:wanted]:
+        c = kept[j]
+        grasps.append(_lift(target, slices[int(cands[c, 0])], cands[c], poses[j], origins[j], res, j))
+    return grasps
+
+
+def _pose(s: Slice, theta: float, origin_2d: np.ndarray) -> np.ndarray:
+    """object_T_gripper: gripper z = approach in the slice plane, y = slice normal, origin = palm centre."""
+    rot = s.to_3d[:3, :3]
+    u, v, n = rot[:, 0], rot[:, 1], rot[:, 2]
+    z = math.cos(theta) * u + math.sin(theta) * v
+    y = n
+    x = np.cross(y, z)
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2] = x, y, z
+    T[:3, 3] = s.to_3d[:3, 3] + origin_2d[0] * u + origin_2d[1] * v
+    return T
+
+
+def _static_rectangles(design: GripperDesign) -> np.ndarray:
+    """Corners (3, 4, 2) in the gripper x-z plane of the palm body and both knuckles."""
+    h = design.link_thickness_mm / 2
+    half = design.palm_width_mm / 2 + h
+    palm = np.array([[-half, -PALM_DEPTH_MM], [half, -PALM_DEPTH_MM], [half, 0.0], [-half, 0.0]])
+    knuckles = []
+    for side in (-1.0, 1.0):
+        x = side * design.palm_width_mm / 2
+        knuckles.append(np.array([[x - h, 0.0], [x + h, 0.0], [x + h, design.knuckle_length_mm],
+                                  [x - h, design.knuckle_length_mm]]))
+    return np.stack([palm, *knuckles])
+
+
+def _lowest_z(design: GripperDesign, poses: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Lowest object-frame z per pose (C, 4, 4) of gripper-plane corners (C, K, 2) or (K, 2),
+    extruded ± half the link width along the gripper's y."""
+    z_row = poses[:, 2]
+    corners = np.broadcast_to(corners, (len(poses),) + corners.shape[-2:])
+    base = z_row[:, 3, None] + z_row[:, 0, None] * corners[..., 0] + z_row[:, 2, None] * corners[..., 1]
+    return base.min(axis=1) - np.abs(z_row[:, 1]) * design.link_width_mm / 2
+
+
+def _lift(target: _Target, s: Slice, cand: np.ndarray, pose: np.ndarray, origin: np.ndarray, res: BatchClosing,
+          j: int) -> Grasp:
+    R, t = pose[:3, :3], pose[:3, 3]
+    fingers, links = np.nonzero(res.contact_mask[j])
+    p2 = res.contact_point_mm[j][fingers, links]
+    n2 = res.contact_normal[j][fingers, links]
+    xg, zg = _frames(np.array(cand[1]))
+    in_slice = origin + p2[:, :1] * xg + p2[:, 1:] * zg
+    nearest = np.argmin(np.linalg.norm(s.points_mm[None, :, :] - in_slice[:, None, :], axis=2), axis=1)
+    depth = s.depth_mm[nearest]
+    p3 = t + p2[:, :1] * R[:, 0] + depth[:, None] * R[:, 1] + p2[:, 1:] * R[:, 2]
+    n3 = n2[:, :1] * R[:, 0] + n2[:, 1:] * R[:, 2]
+    n3 = n3 / np.linalg.norm(n3, axis=1, keepdims=True)
+    q = evaluate_grasp(p3, n3, target.friction_ratio, target.center_mm, target.max_radius_mm)
+    si, theta, gap, lat = cand
+    return Grasp(
+        object_name=target.name, object_T_gripper=pose, slice_axis=s.axis_index, slice_offset_mm=s.offset_mm,
+        approach_rad=float(theta), palm_gap_mm=float(gap), lateral_offset_mm=float(lat),
+        contact_points_mm=p3, contact_normals=n3, contact_finger=fingers.astype(np.int64),
+        contact_link=links.astype(np.int64), contact_along_mm=res.contact_along_mm[j][fingers, links],
+        q_final_rad=res.q_final_rad[j], q_history_rad=res.q_history_rad[j], free_mask=res.free_mask[j],
+        end_reasons=(END_REASONS[res.end_code[j, 0]], END_REASONS[res.end_code[j, 1]]),
+        friction_ratio=target.friction_ratio, quality=q,
+    )

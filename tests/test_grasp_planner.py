@@ -1,0 +1,212 @@
+"""The batched closing, the slicing and the object-slicing planner, on primitives with known geometry."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import trimesh
+
+from studio.design import MECHANISMS, GripperDesign
+from studio.errors import GraspError
+from studio.grasp.closing import ClosingModel, close_outlines, link_rectangles
+from studio.grasp.planner import PALM_DEPTH_MM, aperture_mm, plan_grasps
+from studio.grasp.slicing import principal_axes, slice_mesh
+from studio.planar import circle_outline, close_against_outline, resample_outline
+
+RADIUS = 30.0
+HEIGHT = 120.0
+CIRCLES = [(32.5, (0.0, 34.5)), (25.0, (0.0, 27.0)), (20.0, (0.0, 60.0)), (30.0, (5.0, 40.0)),
+           (15.0, (-8.0, 90.0)), (28.0, (0.0, 100.0))]
+
+
+def upright_cylinder(radius: float = RADIUS, height: float = HEIGHT) -> trimesh.Trimesh:
+    mesh = trimesh.creation.cylinder(radius=radius, height=height, sections=96)
+    mesh.apply_translation([0.0, 0.0, height / 2])
+    mesh.metadata["name"] = "cylinder"
+    return mesh
+
+
+def batch_of(outlines):
+    pts, nrm, seg = [], [], []
+    for i, poly in enumerate(outlines):
+        p, n = resample_outline(poly, 0.5)
+        pts.append(p)
+        nrm.append(n)
+        seg.append(np.full(len(p), i))
+    return np.concatenate(pts), np.concatenate(nrm), np.concatenate(seg)
+
+
+@pytest.mark.parametrize("mechanism", MECHANISMS)
+def test_batched_closing_agrees_with_the_planar_closing_for_every_mechanism(mechanism):
+    design = GripperDesign(mechanism=mechanism)
+    outlines = [circle_outline(r, c) for r, c in CIRCLES]
+    batch = close_outlines(design, *batch_of(outlines), len(outlines))
+    for i, poly in enumerate(outlines):
+        ref = close_against_outline(design, poly)
+        mine = {(f, ("proximal", "distal")[k]) for f, k in zip(*np.nonzero(batch.contact_mask[i]), strict=True)}
+        assert mine == ref.contact_links(), (i, ref.end_reason)
+        np.testing.assert_allclose(batch.q_final_rad[i], ref.final_q_rad, atol=math.radians(0.5))
+        for c in ref.contacts:
+            k = ("proximal", "distal").index(c.link)
+            assert np.linalg.norm(batch.contact_point_mm[i, c.finger, k] - c.point_mm) < 1.5
+
+
+def test_a_distal_contact_stops_the_finger_in_the_planar_closing():
+    # a small object far from the palm: the distal links touch first and the proximals stay put
+    result = close_against_outline(GripperDesign(), circle_outline(28.0, (0.0, 100.0)))
+    assert result.contact_links() == {(0, "distal"), (1, "distal")}
+    assert result.end_reason == ("distal contact stops the finger",) * 2
+    outline, _ = resample_outline(circle_outline(28.0, (0.0, 100.0)), 0.5)
+    model = ClosingModel.from_design(GripperDesign())
+    rects = link_rectangles(model, result.final_q_rad)
+    # no link has sunk into the object (beyond the sampling of the contact search)
+    for f in (0, 1):
+        for k in (0, 1):
+            r = rects[f, k]
+            centre = r.mean(axis=0)
+            assert np.min(np.linalg.norm(outline - centre, axis=1)) > 1.0
+
+
+def test_the_free_path_follows_the_mechanism_and_ends_at_the_stops():
+    design = GripperDesign()
+    model = ClosingModel.from_design(design)
+    free = close_against_outline(design, None)
+    np.testing.assert_allclose(model.path_q_rad[-1], free.final_q_rad[0], atol=1e-6)
+    assert np.all(np.diff(model.path_q_rad, axis=0) >= -1e-12)
+
+
+def test_principal_axes_of_a_box_are_its_edges_with_the_long_axis_first():
+    box = trimesh.creation.box(extents=[40.0, 100.0, 60.0])
+    axes = np.abs(principal_axes(box))
+    np.testing.assert_allclose(axes, [[0, 1, 0], [0, 0, 1], [1, 0, 0]], atol=1e-9)
+
+
+def test_an_upright_cylinder_is_sliced_horizontally_into_circles():
+    slices = slice_mesh(upright_cylinder())
+    horizontal = [s for s in slices if abs(s.normal[2]) > 0.999]
+    assert len(horizontal) >= 10
+    for s in horizontal:
+        centre = s.points_mm.mean(axis=0)
+        np.testing.assert_allclose(np.linalg.norm(s.points_mm - centre, axis=1), RADIUS, atol=0.2)
+        assert s.min_width_mm == pytest.approx(2 * RADIUS, abs=0.5)
+
+
+def test_the_slab_outline_is_the_widest_section_within_the_finger_width():
+    cone = trimesh.creation.cone(radius=40.0, height=80.0, sections=96)
+    plain = {round(s.offset_mm, 3): s for s in slice_mesh(cone) if abs(s.normal[2]) > 0.999}
+    slab = {round(s.offset_mm, 3): s for s in slice_mesh(cone, 20.0) if abs(s.normal[2]) > 0.999}
+    com_z = cone.center_mass[2]
+    common = sorted(off for off in set(plain) & set(slab) if com_z + off >= 10.0)  # the slab is inside
+    assert len(common) >= 3
+    for off in common:
+        # the cone's radius grows 0.5 mm per mm downwards; a 20 mm slab reaches 10 mm lower
+        assert slab[off].min_width_mm == pytest.approx(plain[off].min_width_mm + 10.0, abs=0.3)
+        assert np.all(slab[off].depth_mm == pytest.approx(-10.0))
+
+
+@pytest.fixture(scope="module")
+def centred_cylinder_grasps():
+    return plan_grasps(GripperDesign(), upright_cylinder(), num_grasps=40, seed=0, lateral_offset_ratio=0.0)
+
+
+def test_a_centred_cylinder_gives_symmetric_enveloping_grasps_on_all_four_links(centred_cylinder_grasps):
+    grasps = centred_cylinder_grasps
+    assert len(grasps) == 40
+    four = [g for g in grasps if g.contact_links() == {(0, "proximal"), (0, "distal"), (1, "proximal"),
+                                                      (1, "distal")}]
+    assert len(four) >= 3
+    circles = [g for g in grasps if abs(g.object_T_gripper[2, 1]) > 0.999]  # horizontal slices
+    assert len(circles) >= 10
+    for g in circles:
+        # a circle centred between identical fingers: both fingers close alike
+        np.testing.assert_allclose(g.q_final_rad[0], g.q_final_rad[1], atol=math.radians(1.0))
+        assert sorted(g.contact_link[g.contact_finger == 0]) == sorted(g.contact_link[g.contact_finger == 1])
+    for g in four:
+        assert g.quality.force_closure and g.quality.volume > 0
+
+
+def test_planned_contacts_lie_on_the_cylinder_and_push_towards_its_axis(centred_cylinder_grasps):
+    for g in centred_cylinder_grasps:
+        p = g.contact_points_mm
+        radial = np.linalg.norm(p[:, :2], axis=1)
+        np.testing.assert_allclose(radial, RADIUS, atol=1.0)
+        assert np.all((p[:, 2] >= -1e-6) & (p[:, 2] <= HEIGHT + 1e-6))
+        inward = -p[:, :2] / radial[:, None]
+        assert np.all(np.einsum("ij,ij->i", g.contact_normals[:, :2], inward) > 0.9)
+
+
+def test_no_planned_gripper_body_dips_below_the_table(centred_cylinder_grasps):
+    design = GripperDesign()
+    model = ClosingModel.from_design(design)
+    h = design.link_thickness_mm / 2
+    half = design.palm_width_mm / 2 + h
+    palm = np.array([[-half, -PALM_DEPTH_MM], [half, -PALM_DEPTH_MM], [half, 0.0], [-half, 0.0]])
+    for g in centred_cylinder_grasps:
+        corners = np.concatenate([palm, link_rectangles(model, g.q_history_rad).reshape(-1, 2)])
+        for y in (-design.link_width_mm / 2, design.link_width_mm / 2):
+            local = np.stack([corners[:, 0], np.full(len(corners), y), corners[:, 1], np.ones(len(corners))])
+            assert (g.object_T_gripper @ local)[2].min() >= -1e-6
+
+
+def test_the_gripper_pose_is_a_rigid_transform_with_joint_axes_along_the_slice_normal(centred_cylinder_grasps):
+    for g in centred_cylinder_grasps:
+        R = g.object_T_gripper[:3, :3]
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-9)
+        assert np.linalg.det(R) == pytest.approx(1.0)
+        # every contact lies within half a link width of the closing plane
+        local = (g.contact_points_mm - g.object_T_gripper[:3, 3]) @ R
+        assert np.all(np.abs(local[:, 1]) <= GripperDesign().link_width_mm / 2 + 1e-6)
+
+
+def test_free_motion_samples_end_before_the_first_contact(centred_cylinder_grasps):
+    for g in centred_cylinder_grasps[:10]:
+        for f in (0, 1):
+            free = g.free_mask[:, f]
+            assert free.any()
+            first_blocked = np.argmin(free) if not free.all() else len(free)
+            assert free[:first_blocked].all() and not free[first_blocked:].any()
+            q = g.q_history_rad[:, f]
+            assert np.all(q[free, 0] <= g.q_final_rad[f, 0] + 1e-9)
+
+
+def test_planning_is_deterministic_for_a_seed_and_changes_with_it():
+    design = GripperDesign()
+    a = plan_grasps(design, upright_cylinder(), num_grasps=12, seed=5)
+    b = plan_grasps(design, upright_cylinder(), num_grasps=12, seed=5)
+    c = plan_grasps(design, upright_cylinder(), num_grasps=12, seed=6)
+    assert len(a) == len(b) == 12
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x.object_T_gripper, y.object_T_gripper)
+        np.testing.assert_array_equal(x.contact_points_mm, y.contact_points_mm)
+        assert x.quality.volume == y.quality.volume
+    assert any(not np.array_equal(x.object_T_gripper, y.object_T_gripper) for x, y in zip(a, c, strict=False))
+
+
+def test_coupled_fingers_stop_at_their_first_contact_so_no_finger_touches_twice():
+    grasps = plan_grasps(GripperDesign(mechanism="coupled"), upright_cylinder(), num_grasps=20, seed=1)
+    assert grasps
+    for g in grasps:
+        assert np.bincount(g.contact_finger, minlength=2).max() == 1
+        assert g.quality.volume == 0.0  # two point contacts: not 6-D
+
+
+def test_an_object_wider_than_the_aperture_gets_no_grasp():
+    design = GripperDesign()
+    wide = upright_cylinder(radius=aperture_mm(design) / 2 + 2.0, height=60.0)
+    box_too = trimesh.creation.box(extents=[aperture_mm(design) + 5.0] * 3)
+    box_too.apply_translation([0, 0, box_too.extents[2] / 2])
+    assert plan_grasps(design, wide, num_grasps=5) == []
+    assert plan_grasps(design, box_too, num_grasps=5) == []
+
+
+def test_bad_planner_arguments_raise_grasp_errors():
+    with pytest.raises(GraspError, match="num_grasps"):
+        plan_grasps(GripperDesign(), upright_cylinder(), num_grasps=-1)
+    with pytest.raises(GraspError, match="trimesh"):
+        plan_grasps(GripperDesign(), "not a mesh", num_grasps=1)
+    open_mesh = upright_cylinder()
+    open_mesh.update_faces(np.arange(len(open_mesh.faces) - 4))
+    with pytest.raises(GraspError, match="watertight"):
+        plan_grasps(GripperDesign(), open_mesh, num_grasps=1)
