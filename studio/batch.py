@@ -440,30 +440,27 @@ def _export_files(design: GripperDesign, spec: Mapping[str, Any]) -> dict[str, b
 
 def resolve_objects(names: Sequence[str]) -> list[str]:
     """Expand ['all'] to the object library's names; other names are checked by the library."""
-    from objects.library import list_objects
+    from objects.library import object_names
 
     if list(names) == ["all"]:
-        return [o if isinstance(o, str) else o.name for o in list_objects()]
+        return object_names()
     return list(names)
 
 
 def _pool_quality(design: GripperDesign, spec: Mapping[str, Any]) -> dict[str, Any]:
-    from objects.library import get_object
+    from studio.grasp.pool import build_pool
 
-    from studio.grasp import build_pool  # type: ignore[attr-defined]  # lands with the planner issue
-
-    objects = [get_object(n) for n in resolve_objects(spec["objects"])]
-    pool = build_pool(design, objects, per_object=spec["per_object"], seed=spec["seed"])
+    pool = build_pool(design, resolve_objects(spec["objects"]), per_object=spec["per_object"], seed=spec["seed"])
     return {
         "quality.Q": float(pool.total_quality()),
         "quality.num_grasps": len(pool),
-        "quality.num_force_closure": int(sum(bool(g.force_closure) for g in pool)),
+        "quality.num_force_closure": int(pool.force_closure.sum()),
+        "quality.epsilon_mean": float(pool.epsilon.mean()) if len(pool) else 0.0,
     }
 
 
 def _trial_outcomes(design: GripperDesign, spec: Mapping[str, Any]) -> dict[str, Any]:
     from objects.library import get_object
-
     from studio.sim.trial import run_trial
 
     out: dict[str, Any] = {}

@@ -243,3 +243,31 @@ def test_the_batch_command_refuses_workers_and_scheduler_together(tmp_path: Path
     code = main(["batch", str(sweep), "--out", str(tmp_path), "--workers", "2", "--scheduler", "tcp://x:1"])
     assert code == 2
     assert "not allowed with argument" in capsys.readouterr().err
+
+
+def test_every_output_kind_lands_in_the_table_and_the_export_on_disk(tmp_path: Path) -> None:
+    from studio.grasp.pool import build_pool
+
+    sweep = parse_sweep({
+        "fields": {"proximal_length_mm": [55.0]},
+        "outputs": {"export": {"formats": ["stl", "urdf"], "resolution": "draft"},
+                    "quality": {"objects": ["tennis_ball"], "per_object": 4, "seed": 1},
+                    "trials": {"objects": ["tennis_ball"], "trial": "close", "seed": 0}},
+    })
+    result = run_sweep(sweep, tmp_path)
+    row = result.rows[0]
+    assert row["status"] == "ok", row["error"]
+    design = GripperDesign().replace(proximal_length_mm=55.0)
+    pool = build_pool(design, ["tennis_ball"], per_object=4, seed=1)
+    assert row["quality.Q"] == pytest.approx(pool.total_quality())
+    assert row["quality.num_grasps"] == len(pool)
+    assert row["trials.tennis_ball"] in ("held", "ejected", "missed", "dropped")
+    files = sorted(p.relative_to(tmp_path / "designs" / row["design_id"]).as_posix()
+                   for p in (tmp_path / "designs" / row["design_id"]).rglob("*") if p.is_file())
+    assert "stl/proximal.stl" in files and "urdf/gripper.urdf" in files
+    assert row["export.files"] == len(files)
+    # an exported file that went missing makes the design unfinished: the rerun exports it again
+    (tmp_path / "designs" / row["design_id"] / "stl" / "proximal.stl").unlink()
+    again = run_sweep(sweep, tmp_path)
+    assert again.num_computed == 1
+    assert (tmp_path / "designs" / row["design_id"] / "stl" / "proximal.stl").is_file()

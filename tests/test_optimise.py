@@ -226,3 +226,132 @@ def test_the_regression_without_free_motion_says_so() -> None:
     q = np.array([[0.0, 0.0], [0.0, 0.1]])
     fit = fit_pulley_ratio([(q, np.array([False, False]))])
     assert math.isnan(fit.ratio) and fit.num_samples == 0 and fit.num_used == 0 and fit.num_histories == 1
+
+
+# ---------------------------------------------------------------- on the real grasp planner
+
+SMALL_OBJECTS = ("tennis_ball", "mug")
+
+
+def test_annealing_on_a_small_pool_stays_in_bounds_and_beats_its_seed() -> None:
+    result = anneal(GripperDesign(), SMALL_OBJECTS, iterations=12, seed=2, per_object=8)
+    assert result.best_quality > result.seed_quality > 0
+    for step in result.history:
+        for v, spec in zip(step.candidate_mm, SPECS, strict=True):
+            assert spec.lo is not None and spec.hi is not None
+            assert spec.lo <= v <= spec.hi
+    assert result.objective["objects"] == list(SMALL_OBJECTS)
+    assert sum(result.reason_totals.values()) > 0  # two-contact pinches and the like are counted
+
+
+def test_the_objective_scores_what_the_grasp_pool_totals() -> None:
+    from studio.grasp.pool import build_pool
+    from studio.optimise import GraspPoolObjective, score_design
+
+    design = GripperDesign().replace(proximal_length_mm=55.0)
+    objective = GraspPoolObjective(SMALL_OBJECTS, per_object=6, seed=2)
+    with InProcessRunner() as runner:
+        score = score_design(objective, design, runner)
+    pool = build_pool(design, list(SMALL_OBJECTS), per_object=6, seed=2)
+    assert score.quality == pytest.approx(pool.total_quality(), rel=1e-12)
+    assert score.num_grasps == len(pool)
+    assert score.num_force_closure == int(pool.force_closure.sum())
+
+
+def test_a_real_pool_run_is_the_same_with_one_and_two_workers() -> None:
+    a = anneal(iterations=4, seed=5, objects=SMALL_OBJECTS, per_object=5, runner=InProcessRunner())
+    with ProcessPoolRunner(2) as pool:
+        b = anneal(iterations=4, seed=5, objects=SMALL_OBJECTS, per_object=5, runner=pool)
+    assert a.history == b.history
+
+
+@pytest.fixture(scope="module")
+def dask_cluster():
+    distributed = pytest.importorskip("distributed")
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                       silence_logs=40)
+    try:
+        yield cluster
+    finally:
+        cluster.close()
+
+
+def test_a_local_dask_cluster_with_two_workers_gives_the_local_run(dask_cluster) -> None:
+    from studio.engine import make_runner
+
+    local = anneal(iterations=3, seed=8, objects=SMALL_OBJECTS, per_object=5, runner=InProcessRunner())
+    with make_runner(scheduler=dask_cluster.scheduler_address) as runner:
+        remote = anneal(iterations=3, seed=8, objects=SMALL_OBJECTS, per_object=5, runner=runner)
+    assert remote.history == local.history
+    assert remote.best_design == local.best_design
+
+
+def test_the_free_motion_regression_recovers_what_the_springs_impose() -> None:
+    from studio.mechanism import FingerMechanism
+    from studio.optimise import analyse_pool
+
+    # a distal spring twice as stiff halves r2·k1/(r1·k2): 6·20/(8.1·22) = 0.673, not the pulleys' 1.35
+    design = GripperDesign().replace(distal_spring_nmm_per_rad=22.0)
+    analysis = analyse_pool(design, SMALL_OBJECTS, per_object=6, seed=1)
+    expected = FingerMechanism.from_design(design).free_closing_ratio()
+    assert expected == pytest.approx(6.0 * 20.0 / (8.1 * 22.0))
+    assert analysis.fit.ratio == pytest.approx(expected, rel=1e-6)
+    assert analysis.fit.r_squared == pytest.approx(1.0, abs=1e-9)
+    assert analysis.fit.num_samples > 0 and analysis.fit.num_histories == 2 * analysis.num_grasps
+    assert analysis.pulley_ratio == pytest.approx(1.35)
+    # keeping the samples where a joint still rests on its stop (preload onset) moves the estimate
+    assert analysis.fit_with_stops.num_samples > analysis.fit.num_samples
+    assert analysis.fit_with_stops.ratio != pytest.approx(expected, rel=1e-3)
+
+
+def test_the_mechanism_search_picks_the_fewest_unbalanced_grasps_and_reports_refused_ones() -> None:
+    from studio.optimise import tune_mechanism
+
+    grid = {"distal_pulley_radius_mm": (3.5, 4.5, 6.0), "distal_spring_nmm_per_rad": (5.5, 11.0, 44.0)}
+    tuning = tune_mechanism(GripperDesign(), SMALL_OBJECTS, per_object=8, seed=0, grid=grid)
+    refused = [c for c in tuning.candidates if c.error]
+    assert len(refused) == 3 and all("distal_pulley_radius_mm=3.5" in (c.error or "") for c in refused)
+    valid = [c for c in tuning.candidates if not c.error]
+    assert len(valid) == 6
+    assert tuning.best.unbalanced_ratio == min(c.unbalanced_ratio for c in valid)
+    assert tuning.best_design.distal_pulley_radius_mm == tuning.best.values["distal_pulley_radius_mm"]
+    assert tuning.baseline.values == {"distal_pulley_radius_mm": 6.0, "distal_spring_nmm_per_rad": 11.0}
+    ratios = {c.free_closing_ratio for c in valid}
+    assert len(ratios) == 6  # the combinations really change the closing
+    assert tuning.table_csv().splitlines()[0].startswith("distal_pulley_radius_mm,distal_spring_nmm_per_rad")
+
+
+def test_the_optimise_command_writes_its_files_and_prints_json(tmp_path: Path, capsys) -> None:
+    import json
+
+    from studio.cli import main
+
+    out = tmp_path / "run"
+    code = main(["optimise", "--objects", "tennis_ball", "--iterations", "3", "--per-object", "5", "--seed", "2",
+                 "--workers", "0", "--out", str(out), "--json"])
+    assert code == 0
+    data = json.loads(capsys.readouterr().out)
+    assert [c["paper_mm"] for c in data["anneal"]["comparison"]] == [34.2, 58.4, 44.4]
+    assert data["pool"]["paper_pulley_ratio"] == 1.35
+    for name in ("history.csv", "convergence.png", "best_design.toml", "result.json", "pool_analysis.json"):
+        assert (out / name).is_file()
+    assert load_design(out / "best_design.toml").knuckle_length_mm == data["anneal"]["best_mm"][0]
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--objects", "teniss_ball"], "unknown object 'teniss_ball'"),
+        (["--iterations", "-1"], "iterations=-1"),
+        (["--per-object", "0"], "per_object=0"),
+        (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "not allowed with argument"),
+    ],
+)
+def test_the_optimise_command_exits_2_with_one_line_on_bad_input(tmp_path: Path, capsys, argv, needle) -> None:
+    from studio.cli import main
+
+    code = main(["optimise", "--workers", "0", "--out", str(tmp_path), *argv] if "--workers" not in argv
+                else ["optimise", "--out", str(tmp_path), *argv])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert needle in err and len(err.strip().splitlines()) == 1

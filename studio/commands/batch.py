@@ -44,23 +44,30 @@ def runner_from_args(args: argparse.Namespace) -> Runner:
 
 @contextmanager
 def progress_bar(label: str, enabled: bool = True) -> Iterator[Callable[..., None]]:
-    """A rich progress bar on stderr; yields `update(done, total, **fields)`."""
+    """A rich progress bar on stderr, shown from the first update on; yields `update(done, total, **fields)`."""
     if not enabled:
         yield lambda done, total, **fields: None
         return
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    console = Console(file=sys.stderr)
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  TextColumn("{task.fields[info]}"), console=console, transient=False) as bar:
-        task = bar.add_task(label, total=None, info="")
+    bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                   TextColumn("{task.fields[info]}"), console=Console(file=sys.stderr))
+    task = None
 
-        def update(done: int, total: int, **fields: object) -> None:
-            info = "  ".join(f"{k} {v}" for k, v in fields.items())
-            bar.update(task, completed=done, total=total, info=info)
+    def update(done: int, total: int, **fields: object) -> None:
+        nonlocal task
+        if task is None:
+            bar.start()
+            task = bar.add_task(label, total=total, info="")
+        info = "  ".join(f"{k} {v}" for k, v in fields.items())
+        bar.update(task, completed=done, total=total, info=info)
 
+    try:
         yield update
+    finally:
+        if task is not None:
+            bar.stop()
 
 
 def _batch(args: argparse.Namespace) -> int:
