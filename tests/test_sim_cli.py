@@ -20,7 +20,7 @@ def test_simulate_close_saves_a_trajectory_and_prints_its_outcome_as_json(tmp_pa
     assert code == 0
     data = json.loads(capsys.readouterr().out)
     assert data["mechanism"] == "coupled" and data["object"] == "golf_ball" and data["seed"] == 3
-    assert data["outcome"] in ("held", "ejected", "missed")
+    assert data["outcome"] in ("held", "caged", "ejected", "missed")
     assert Trajectory.load(out).outcome == data["outcome"]
 
 

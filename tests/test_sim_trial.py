@@ -174,7 +174,7 @@ def test_close_trial_records_poses_contacts_sensors_and_round_trips_through_npz(
     assert traj.q_rad.shape == traj.sensor_q_rad.shape == (T, 2, 2)
     # the hall readings follow the joints within noise and quantisation
     assert np.abs(traj.sensor_q_rad - traj.q_rad).max() < math.radians(2.0)
-    assert traj.carriage_mm[-1].min() > 0.0 and traj.outcome in ("held", "ejected", "missed")
+    assert traj.carriage_mm[-1].min() > 0.0 and traj.outcome in ("held", "caged", "ejected", "missed")
     path = traj.save(tmp_path / "close.npz")
     back = Trajectory.load(path)
     assert back.same_as(traj)

@@ -17,7 +17,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--objects", default="all", metavar="all|NAME,…", help="library objects (default: all)")
     p.add_argument("--mechanisms", default="all", metavar="all|M,…", help=f"from {', '.join(MECHANISMS)}")
     p.add_argument("--trial", choices=("close", "lift", "pick_place"), default="lift")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--approach", choices=("top", "side"), default="top",
+                   help="top: pointing down, elongated objects lying; side: upright objects, horizontal gripper")
+    p.add_argument("--seed", type=int, default=0, help="first seed")
+    p.add_argument("--seeds", type=int, default=1, metavar="N",
+                   help="run every cell with N seeds (seed .. seed+N-1); marginal grasps differ between seeds")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="worker processes (0 or 1: in this process; default: one per CPU)")
     p.add_argument("--out", metavar="DIR", default=None, help="write comparison.csv and comparison.md here")
@@ -41,14 +45,18 @@ def _compare(args: argparse.Namespace) -> int:
     from studio.sim.compare import compare
 
     design = design_from_args(args)
+    if args.seeds < 1:
+        raise UsageError(f"--seeds {args.seeds}: need at least 1")
     objects = _names(args.objects, object_names(), "object")
     mechanisms = _names(args.mechanisms, list(MECHANISMS), "mechanism")
     with progress_bar(f"compare {args.trial}", enabled=not args.json) as update:
-        result = compare(design, objects, mechanisms, trial=args.trial, seed=args.seed, workers=args.workers,
+        result = compare(design, objects, mechanisms, trial=args.trial, seeds=range(args.seed, args.seed + args.seeds),
+                         workers=args.workers,
+                         approach=args.approach,
                          progress=update)
     files = {k: str(v) for k, v in result.save(args.out).items()} if args.out else {}
-    data = {"trial": result.trial, "objects": result.objects, "mechanisms": result.mechanisms,
-            "counts": result.counts(), "rows": result.rows, "files": files}
+    data = {"trial": result.trial, "approach": result.approach, "objects": result.objects,
+            "mechanisms": result.mechanisms, "counts": result.counts(), "rows": result.rows, "files": files}
     human = result.markdown() + "\n" + result.summary()
     if files:
         human += "\n" + "\n".join(f"wrote {v}" for v in files.values())

@@ -23,6 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mass-g", type=float, default=None, help="mass of a --mesh object in grams")
     p.add_argument("--mechanism", choices=MECHANISMS, default=None, help="tendon network (default: the design's)")
     p.add_argument("--trial", choices=("close", "lift", "pick_place"), default="close")
+    p.add_argument("--approach", choices=("top", "side"), default="top",
+                   help="top: pointing down, elongated objects lying (default); side: upright object, "
+                   "gripper horizontal next to it (close and lift)")
     p.add_argument("--seed", type=int, default=0, help="placement jitter and sensor noise seed")
     p.add_argument("--out", metavar="FILE.npz", default=None, help="save the trajectory here")
     add_json_option(p)
@@ -47,7 +50,8 @@ def _simulate(args: argparse.Namespace) -> int:
     obj = object_from_args(args)
     show_bar = not args.json and sys.stderr.isatty()
     with _bar(f"{args.trial} {getattr(obj, 'name', 'object')}", show_bar) as update:
-        traj = run_trial(design, obj, args.trial, mechanism=args.mechanism, seed=args.seed, progress=update)
+        traj = run_trial(design, obj, args.trial, mechanism=args.mechanism, seed=args.seed, progress=update,
+                         approach=args.approach)
     data = traj.summary()
     if args.out:
         data["file"] = str(traj.save(args.out))

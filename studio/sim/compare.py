@@ -19,7 +19,7 @@ from typing import Any
 from studio.design import MECHANISMS, GripperDesign, write_atomic
 from studio.errors import SimulationError, StudioError
 
-COLUMNS = ("object", "mass_g", "mechanism", "trial", "seed", "outcome", "reason", "first_contact",
+COLUMNS = ("object", "mass_g", "mechanism", "trial", "approach", "seed", "outcome", "reason", "first_contact",
            "squeeze_n", "slip_mm", "displacement_mm", "sim_s", "error")
 
 
@@ -32,6 +32,7 @@ class Cell:
     mechanism: str
     trial: str
     seed: int
+    approach: str = "top"
 
 
 def run_cell(cell: Cell) -> dict[str, Any]:
@@ -43,9 +44,9 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     design = design_from_mapping(cell.design)
     obj = get_object(cell.object_name)
     row: dict[str, Any] = {"object": cell.object_name, "mass_g": obj.mass_g, "mechanism": cell.mechanism,
-                           "trial": cell.trial, "seed": cell.seed}
+                           "trial": cell.trial, "approach": cell.approach, "seed": cell.seed}
     try:
-        traj = run_trial(design, obj, cell.trial, mechanism=cell.mechanism, seed=cell.seed)
+        traj = run_trial(design, obj, cell.trial, mechanism=cell.mechanism, seed=cell.seed, approach=cell.approach)
     except SimulationError as exc:
         row.update(outcome="error", reason="", error=str(exc))
         return row
@@ -68,22 +69,31 @@ class Comparison:
     objects: list[str]
     mechanisms: list[str]
     trial: str
+    approach: str = "top"
 
     def counts(self) -> dict[str, dict[str, int]]:
-        """mechanism -> outcome -> number of objects."""
+        """mechanism -> outcome -> number of trials (objects x seeds)."""
         out: dict[str, dict[str, int]] = {m: {} for m in self.mechanisms}
         for r in self.rows:
             out[r["mechanism"]][r["outcome"]] = out[r["mechanism"]].get(r["outcome"], 0) + 1
         return out
 
+    def cell_outcomes(self, obj: str, mechanism: str) -> dict[str, int]:
+        """outcome -> number of seeds, for one object and mechanism."""
+        out: dict[str, int] = {}
+        for r in self.rows:
+            if r["object"] == obj and r["mechanism"] == mechanism:
+                out[r["outcome"]] = out.get(r["outcome"], 0) + 1
+        return out
+
     def summary(self) -> str:
-        lines = [f"{self.trial} trial, {len(self.objects)} objects x {len(self.mechanisms)} mechanisms:"]
+        seeds = sorted({r["seed"] for r in self.rows})
+        lines = [f"{self.trial} trial ({self.approach} approach), {len(self.objects)} objects x "
+                 f"{len(self.mechanisms)} mechanisms x {len(seeds)} seed(s):"]
         for mech, c in self.counts().items():
             lines.append(f"  {mech:15s} " + ", ".join(f"{k} {v}" for k, v in sorted(c.items())))
-        by_obj: dict[str, dict[str, str]] = {}
-        for r in self.rows:
-            by_obj.setdefault(r["object"], {})[r["mechanism"]] = r["outcome"]
-        split = [o for o, d in by_obj.items() if len(set(d.values())) > 1]
+        split = [o for o in self.objects
+                 if len({tuple(sorted(self.cell_outcomes(o, m).items())) for m in self.mechanisms}) > 1]
         lines.append("  objects where the mechanisms disagree: " + (", ".join(split) if split else "none"))
         return "\n".join(lines)
 
@@ -96,16 +106,22 @@ class Comparison:
         return buf.getvalue()
 
     def markdown(self) -> str:
-        """Objects down, mechanisms across; each cell the outcome (details in the CSV)."""
-        cells: dict[tuple[str, str], dict[str, Any]] = {(r["object"], r["mechanism"]): r for r in self.rows}
+        """Objects down, mechanisms across; a cell is the outcome (with slip), or counts over seeds."""
+        seeds = sorted({r["seed"] for r in self.rows})
         head = "| object | mass [g] | " + " | ".join(self.mechanisms) + " |"
         sep = "|---|---:|" + "---|" * len(self.mechanisms)
         lines = [head, sep]
         for o in self.objects:
             mass = next((r["mass_g"] for r in self.rows if r["object"] == o), "")
-            row = [f"{cells[(o, m)]['outcome']}" + (f" ({cells[(o, m)]['slip_mm']} mm)"
-                                                     if cells[(o, m)].get("slip_mm") not in ("", None) else "")
-                   if (o, m) in cells else "" for m in self.mechanisms]
+            row = []
+            for m in self.mechanisms:
+                counts = self.cell_outcomes(o, m)
+                if len(seeds) == 1 and counts:
+                    r = next(r for r in self.rows if r["object"] == o and r["mechanism"] == m)
+                    slip = r.get("slip_mm")
+                    row.append(r["outcome"] + (f" ({slip} mm)" if slip not in ("", None) else ""))
+                else:
+                    row.append(", ".join(f"{k} {v}/{len(seeds)}" for k, v in sorted(counts.items())))
             lines.append(f"| {o} | {mass:g} | " + " | ".join(row) + " |")
         return "\n".join(lines) + "\n"
 
@@ -116,8 +132,8 @@ class Comparison:
 
 
 def compare(design: GripperDesign, objects: Sequence[str], mechanisms: Sequence[str] = MECHANISMS, *,
-            trial: str = "lift", seed: int = 0, workers: int | None = None,
-            progress: Callable[[int, int], None] | None = None) -> Comparison:
+            trial: str = "lift", seeds: Sequence[int] = (0,), workers: int | None = None,
+            progress: Callable[[int, int], None] | None = None, approach: str = "top") -> Comparison:
     """Run every mechanism on every object and collect the table.
 
     Args:
@@ -125,8 +141,9 @@ def compare(design: GripperDesign, objects: Sequence[str], mechanisms: Sequence[
         objects: library object names.
         mechanisms: tendon networks to compare.
         trial: "close", "lift" or "pick_place".
-        seed: the same seed for every cell.
+        seeds: every (object, mechanism) runs once per seed (placement jitter, sensor noise).
         workers: worker processes (None: one per CPU; 0/1: in this process).
+        approach: "top" or "side" (see `run_trial`).
         progress: `progress(done, total)` after each cell.
     """
     from studio.engine import make_runner
@@ -134,7 +151,7 @@ def compare(design: GripperDesign, objects: Sequence[str], mechanisms: Sequence[
     bad = [m for m in mechanisms if m not in MECHANISMS]
     if bad:
         raise StudioError(f"mechanism {bad[0]!r} is unknown; choose from: {', '.join(MECHANISMS)}")
-    cells = [Cell(design.to_dict(), o, m, trial, seed) for o in objects for m in mechanisms]
+    cells = [Cell(design.to_dict(), o, m, trial, sd, approach) for o in objects for m in mechanisms for sd in seeds]
     with make_runner(workers=workers) as runner:
         rows = runner.map(run_cell, cells, progress=progress)
-    return Comparison(list(rows), list(objects), list(mechanisms), trial)
+    return Comparison(list(rows), list(objects), list(mechanisms), trial, approach)

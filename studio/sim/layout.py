@@ -16,9 +16,13 @@ from typing import Any
 import numpy as np
 
 from studio.design import GripperDesign
+from studio.errors import SimulationError
 
 #: Gripper pointing down: its +z (finger direction) along world -z, its x along world x.
 DOWN_WXYZ = (0.0, 1.0, 0.0, 0.0)
+#: Gripper lying on its side: fingers along world +x, its x along world y, joint axes vertical.
+SIDE_WXYZ = (0.5, 0.5, 0.5, 0.5)
+APPROACHES = ("top", "side")
 #: Open fingertips stay this far above the table; the palm stays this far above the object.
 TABLE_CLEARANCE_M = 0.008
 PALM_CLEARANCE_M = 0.005
@@ -126,32 +130,53 @@ class StartLayout:
 
 
 def start_layout(design: GripperDesign, obj: Any | None, *, object_xy_m: Sequence[float] = (0.0, 0.0),
-                 rng: np.random.Generator | None = None) -> StartLayout:
-    """The start of a top-down trial; `rng` draws the placement jitter (None: no jitter)."""
+                 rng: np.random.Generator | None = None, approach: str = "top") -> StartLayout:
+    """The start of a trial; `rng` draws the placement jitter (None: no jitter).
+
+    approach "top": the gripper points down over the object (laid on its side if elongated), the
+    palm as low as the open fingers allow. approach "side": the object stands as the library gives
+    it, the gripper lies horizontal with its fingers along world +x and its joint axes vertical,
+    the palm face PALM_CLEARANCE_M short of the object at half its height (a power grasp from the
+    side; the simulation raises the palm if its own frame would touch the table).
+    """
+    if approach not in APPROACHES:
+        raise SimulationError(f"approach {approach!r} is unknown; choose one of: {', '.join(APPROACHES)}")
     finger_m = (design.knuckle_length_mm + design.proximal_length_mm + design.distal_length_mm) * 1e-3
     x0, y0 = float(object_xy_m[0]), float(object_xy_m[1])
+    orientation = DOWN_WXYZ if approach == "top" else SIDE_WXYZ
     if obj is None:
         return StartLayout(None, None, np.zeros(3), (1.0, 0.0, 0.0, 0.0),
-                           np.array([x0, y0, finger_m + TABLE_CLEARANCE_M]), DOWN_WXYZ)
-    placed = placed_object(obj)
+                           np.array([x0, y0, finger_m + TABLE_CLEARANCE_M]), orientation)
+    placed = placed_object(obj) if approach == "top" else obj
     om = ObjectModel.from_object(placed)
     b = om.bounds_m()
     ext = b[1] - b[0]
-    yaw_is_zero = bool(ext[0] <= ext[1])
-    yaw = 0.0 if yaw_is_zero else math.pi / 2  # longest footprint side along the joint axes
+    # the narrower footprint side goes across the fingers: world x for "top" (the joint axes lie
+    # along y), world y for "side" (the fingers close along y)
+    across_is_x = bool(ext[0] <= ext[1])
+    yaw = 0.0 if across_is_x == (approach == "top") else math.pi / 2
     jx, jy, jyaw = ((rng.normal(0.0, 1.0, 3) * (PLACEMENT_JITTER_M, PLACEMENT_JITTER_M, YAW_JITTER_RAD))
                     if rng is not None else (0.0, 0.0, 0.0))
-    yaw += float(jyaw)
     centre = 0.5 * (b[0] + b[1])
-    cy, sy = math.cos(yaw), math.sin(yaw)
+    cy, sy = math.cos(yaw + float(jyaw)), math.sin(yaw + float(jyaw))
     off = (cy * centre[0] - sy * centre[1], sy * centre[0] + cy * centre[1])
     obj_pos = np.array([x0 + float(jx) - off[0], y0 + float(jy) - off[1], -float(b[0][2]) + DROP_M])
-    obj_wxyz = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+    half_yaw = (yaw + float(jyaw)) / 2
+    obj_wxyz = (math.cos(half_yaw), 0.0, 0.0, math.sin(half_yaw))
     top = float(ext[2])
-    width_x = float(ext[0] if yaw_is_zero else ext[1])
+    rotated = abs(yaw) > 0
+    width_x = float(ext[1] if rotated else ext[0])  # extent along world x once placed (before jitter)
+    width_y = float(ext[0] if rotated else ext[1])
     gap_m = (design.palm_width_mm - design.link_thickness_mm) * 1e-3
-    if width_x > gap_m - 2 * FINGER_GAP_MARGIN_M:
-        palm_z = top + finger_m + TABLE_CLEARANCE_M  # cannot straddle it: fingertips above its top
-    else:
-        palm_z = max(finger_m + TABLE_CLEARANCE_M, top + PALM_CLEARANCE_M)
-    return StartLayout(om, placed, obj_pos, obj_wxyz, np.array([x0, y0, palm_z]), DOWN_WXYZ)
+    fits = (width_x if approach == "top" else width_y) <= gap_m - 2 * FINGER_GAP_MARGIN_M
+    if approach == "top":
+        if not fits:
+            palm_z = top + finger_m + TABLE_CLEARANCE_M  # cannot straddle it: fingertips above its top
+        else:
+            palm_z = max(finger_m + TABLE_CLEARANCE_M, top + PALM_CLEARANCE_M)
+        return StartLayout(om, placed, obj_pos, obj_wxyz, np.array([x0, y0, palm_z]), orientation)
+    # side: the palm face short of the object's near side (or, if it cannot straddle it, the
+    # fingertips short of it)
+    near_x = x0 - 0.5 * width_x
+    palm_x = near_x - PALM_CLEARANCE_M - (0.0 if fits else finger_m)
+    return StartLayout(om, placed, obj_pos, obj_wxyz, np.array([palm_x, y0, 0.5 * top]), orientation)

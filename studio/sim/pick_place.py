@@ -147,7 +147,7 @@ def run_pick_place(design: GripperDesign, obj: Any, *, mechanism: str | None = N
 
         move(above, grasp, DESCEND_S, 0.0, 0.15)
         outcome, reason, metrics = _close(scene, _progress_slice(progress, 0.15, 0.35), cancel)
-        if outcome != "held":
+        if outcome not in ("held", "caged"):
             return scene.trajectory("pick_place", outcome, f"not picked: {reason}", metrics, _meta())
         p_grasped, _ = scene.object_pose()
         move(grasp, lifted, LIFT_S, 0.35, 0.5)

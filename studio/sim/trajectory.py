@@ -20,7 +20,7 @@ from studio.design import write_atomic
 from studio.errors import SimulationError
 
 #: Outcomes a trial can report.
-OUTCOMES = ("held", "ejected", "missed", "dropped", "placed", "not_placed")
+OUTCOMES = ("held", "caged", "ejected", "missed", "dropped", "placed", "not_placed")
 
 _ARRAY_FIELDS = (
     "t_s", "positions_m", "wxyz", "q_rad", "tendon_force_n", "carriage_mm", "motor_speed_rad_s",
@@ -52,7 +52,7 @@ class Trajectory:
         sensor_q_rad: (T, 2, 2) hall-encoder readings of the joint angles.
         first_contact_t_s: (2, 2) when each finger link first touched the object (NaN: never).
         first_contact_m: (2, 2, 3) where (world, on the object; NaN: never).
-        outcome: held / ejected / missed / dropped / placed / not_placed.
+        outcome: held / caged / ejected / missed / dropped / placed / not_placed.
         reason: one sentence with the evidence.
         metrics: scalar results (slip_mm, displacement_mm, placement_error_mm, …).
         metadata: design dict, mechanism, object, trial, seed, time step, solver iterations, …

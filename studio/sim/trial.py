@@ -35,6 +35,8 @@ TRIALS = ("close", "lift", "pick_place")
 RECORD_PERIOD_S = 0.01
 #: The object settles on the table this long before the motor starts.
 SETTLE_S = 0.2
+#: A touched object that ends up out of the grasp and moved further than this was ejected.
+EJECT_DISPLACEMENT_MM = 10.0
 #: A link is "in contact" above this summed normal force.
 CONTACT_FORCE_N = 0.05
 #: Closing has stalled when both spools turn slower than this fraction of no-load speed while
@@ -95,7 +97,7 @@ class Scene:
 
     def __init__(self, design: GripperDesign, obj: Any | None, *, mechanism: str | None = None, seed: int = 0,
                  gripper_pose: tuple[pbw.Vec, Sequence[float]] | None = None,
-                 object_xy_m: Sequence[float] = (0.0, 0.0), jitter: bool = True,
+                 object_xy_m: Sequence[float] = (0.0, 0.0), jitter: bool = True, approach: str = "top",
                  time_step_s: float = pbw.TIME_STEP_S, solver_iterations: int = pbw.SOLVER_ITERATIONS) -> None:
         self.design = design
         self.mechanism = mechanism or design.mechanism
@@ -112,7 +114,9 @@ class Scene:
         # ---- object
         self.object_model: ObjectModel | None = None
         self.object_id = -1
-        layout = start_layout(design, obj, object_xy_m=object_xy_m, rng=self.rng if jitter else None)
+        layout = start_layout(design, obj, object_xy_m=object_xy_m, rng=self.rng if jitter else None,
+                              approach=approach)
+        self.approach = approach
         self.layout = layout
         self.object_xy = (float(object_xy_m[0]), float(object_xy_m[1]))
         self.palm_height_m = float(layout.palm_position_m[2])
@@ -147,6 +151,8 @@ class Scene:
             self.palm_links.add(links[f"finger_{i}_knuckle"])
             self.drive_joints += [joints[f"finger_{i}_carriage_joint"], joints[f"finger_{i}_spool_joint"]]
         self.joint_upper = [limits[j][1] for j in self.finger_joints]
+        if gripper_pose is None:
+            self._clear_the_table(g)
         self._self_collision_fingers_only(links)
         w.disable_motors(g, self.finger_joints)
         w.set_friction(g, [-1, *range(c.getNumJoints(g))], design.finger_friction_ratio)
@@ -180,6 +186,17 @@ class Scene:
                 if (a in phalanges[0] and b in phalanges[1]) or (a in phalanges[1] and b in phalanges[0]):
                     continue
                 w.disable_collision(g, a, g, b)
+
+    def _clear_the_table(self, g: int) -> None:
+        """Raise the gripper if any of its links starts below the table (e.g. the palm, side approach)."""
+        c = self.world.client
+        c.performCollisionDetection()  # bring the bounding boxes up to date
+        lowest = min(c.getAABB(g, link)[0][2] for link in range(-1, c.getNumJoints(g)))
+        if lowest < TABLE_CLEARANCE_M:
+            self.mount_pos[2] += TABLE_CLEARANCE_M - lowest
+            pos, orn = c.getBasePositionAndOrientation(g)
+            c.resetBasePositionAndOrientation(g, (pos[0], pos[1], pos[2] + TABLE_CLEARANCE_M - lowest), orn)
+            self.palm_height_m = float(self.mount_pos[2])
 
     def close_world(self) -> None:
         self.world.close()
@@ -398,7 +415,8 @@ class Scene:
             "object_hull_deviation_mm": (self.object_model.hull_deviation_m * 1e3) if self.object_model else 0.0,
             "max_joint_limit_violation_rad": self.max_limit_violation_rad,
             "pose_frame": "URDF link frame (object: mesh frame, origin at the resting base centre)",
-            "max_tendon_force_n": self.drives[0].max_force_n,
+            "max_tendon_force_n": self.drives[0].max_force_n, "approach": self.approach,
+            "palm_start_m": [float(v) for v in self.mount_pos],
         }
         meta.update(extra_meta or {})
         return Trajectory(
@@ -456,9 +474,13 @@ def _close(scene: Scene, progress: ProgressFn | None, cancel: CancelFn | None) -
         return "held", reason, metrics
     if touched.any():
         lost = [f"finger_{i}" for i in range(2) if not contact[i]]
-        reason = (f"the object was pushed {disp:.1f} mm and lost contact with {' and '.join(lost)} "
-                  f"during closing; first touches: {order}")
-        return "ejected", reason, metrics
+        if disp > EJECT_DISPLACEMENT_MM:
+            reason = (f"the object was pushed {disp:.1f} mm and lost contact with {' and '.join(lost)} "
+                      f"during closing; first touches: {order}")
+            return "ejected", reason, metrics
+        reason = (f"the fingers closed around the object without pressing on it ({' and '.join(lost)} out of "
+                  f"contact at stall, object moved {disp:.1f} mm); first touches: {order}")
+        return "caged", reason, metrics
     return "missed", "the fingers closed to stall without touching the object", metrics
 
 
@@ -513,15 +535,18 @@ def _lift(scene: Scene, progress: ProgressFn | None, cancel: CancelFn | None) ->
     lifted = z1 - z0
     contact = scene.fingers_in_contact()
     metrics = {"slip_mm": slip, "lifted_mm": lifted * 1e3}
-    if all(contact) and lifted > 0.5 * LIFT_HEIGHT_M:
-        return "held", f"held through lift and shake: {lifted * 1e3:.0f} mm up, slip {slip:.1f} mm in the palm", metrics
+    if lifted > 0.5 * LIFT_HEIGHT_M:
+        how = "held" if all(contact) else "carried (caged, not both fingers pressing)"
+        return "held", (f"{how} through lift and shake: {lifted * 1e3:.0f} mm up, slip {slip:.1f} mm in the "
+                        "palm"), metrics
     when = f" at t = {dropped_at[0] - t0:.2f} s into the lift" if dropped_at[0] is not None else ""
     return "dropped", (f"the object fell out{when}: it rose only {lifted * 1e3:.0f} mm of {LIFT_HEIGHT_M * 1e3:.0f}, "
                        f"contacts finger_0={contact[0]}, finger_1={contact[1]}, slip {slip:.1f} mm"), metrics
 
 
 def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanism: str | None = None,
-              seed: int = 0, progress: ProgressFn | None = None, cancel: CancelFn | None = None) -> Trajectory:
+              seed: int = 0, progress: ProgressFn | None = None, cancel: CancelFn | None = None,
+              approach: str = "top") -> Trajectory:
     """Simulate one trial of a design on an object and return its recorded Trajectory.
 
     Args:
@@ -533,6 +558,9 @@ def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanis
         seed: seeds the object's placement jitter (σ = 1 mm, 1°) and the hall-sensor noise.
         progress: called with the fraction done (0..1).
         cancel: polled every 10 ms of simulated time; when it returns True, JobCancelled is raised.
+        approach: "top" (gripper pointing down, elongated objects laid on their side) or "side"
+            (upright object, gripper horizontal, palm next to it: a power grasp from the side);
+            close and lift only.
 
     Raises:
         SimulationError: the physics diverged or the scene could not be built.
@@ -543,13 +571,15 @@ def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanis
     if trial == "pick_place":
         from studio.sim.pick_place import run_pick_place
 
+        if approach != "top":
+            raise SimulationError(f"pick_place approaches from the top only, not {approach!r}")
         return run_pick_place(design, obj, mechanism=mechanism, seed=seed, progress=progress, cancel=cancel)
-    scene = Scene(design, obj, mechanism=mechanism, seed=seed)
+    scene = Scene(design, obj, mechanism=mechanism, seed=seed, approach=approach)
     try:
         p_close = _progress_slice(progress, 0.0, 0.5 if trial == "lift" else 1.0)
         outcome, reason, metrics = _close(scene, p_close, cancel)
         if trial == "lift":
-            if outcome == "held":
+            if outcome in ("held", "caged"):
                 outcome, reason, more = _lift(scene, _progress_slice(progress, 0.5, 1.0), cancel)
                 metrics.update(more)
             else:
