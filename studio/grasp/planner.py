@@ -30,7 +30,6 @@ side out of the plane. Deterministic for a seed: candidates are drawn from
 
 from __future__ import annotations
 
-import math
 import zlib
 from dataclasses import dataclass
 from typing import Any
@@ -41,7 +40,7 @@ import trimesh
 from studio.design import GripperDesign
 from studio.errors import GraspError
 from studio.grasp.closing import END_REASONS, BatchClosing, ClosingModel, close_outlines, link_rectangles
-from studio.grasp.quality import GraspQuality, evaluate_grasp
+from studio.grasp.quality import GraspQuality, evaluate_grasps
 from studio.grasp.slicing import Slice, slice_mesh
 
 #: Depth of the palm body behind the palm face (it carries the motors), for the table check.
@@ -232,36 +231,33 @@ def _evaluate(design: GripperDesign, target: _Target, slices: list[Slice], cands
     static = _static_rectangles(design)
     model = ClosingModel.from_design(design, mechanism)
     open_corners = np.concatenate([static.reshape(-1, 2), link_rectangles(model, np.zeros((2, 2))).reshape(-1, 2)])
-    pts_list: list[np.ndarray] = []
-    nrm_list: list[np.ndarray] = []
-    seg_list: list[np.ndarray] = []
-    kept: list[int] = []
-    origins: list[np.ndarray] = []
-    poses: list[np.ndarray] = []
-    for c, (si, theta, gap, lat) in enumerate(cands):
-        s = slices[int(si)]
-        xg, zg = _frames(np.array(theta))
-        xs = s.hull_mm @ xg
-        width = float(xs.max() - xs.min())
-        if width >= room:
-            continue
-        offset = float(lat) * (room - width) / 2  # outline centre from the palm centre, still fitting
-        zs = s.hull_mm @ zg
-        ox = 0.5 * float(xs.max() + xs.min()) - offset
-        oz = float(zs.min()) - float(gap)
-        origin = ox * xg + oz * zg
-        pose = _pose(s, float(theta), origin)
-        if _lowest_z(design, pose[None], open_corners)[0] < -TABLE_TOL_MM:
-            continue  # the open gripper already dips below the table
-        rel = s.points_mm - origin
-        pts_list.append(np.stack([rel @ xg, rel @ zg], axis=1))
-        nrm_list.append(np.stack([s.normals @ xg, s.normals @ zg], axis=1))
-        seg_list.append(np.full(len(rel), len(kept)))
-        kept.append(c)
-        origins.append(origin)
-        poses.append(pose)
-    if not kept:
+    theta, gap, lat = cands[:, 1], cands[:, 2], cands[:, 3]
+    xg, zg = _frames(theta)
+    n = len(cands)
+    width = np.empty(n)
+    mid_x = np.empty(n)
+    min_z = np.empty(n)
+    for si in np.unique(cands[:, 0]).astype(int):  # per slice, all its candidates at once
+        sel = np.flatnonzero(cands[:, 0] == si)
+        hull = slices[si].hull_mm
+        xs = hull @ xg[sel].T  # (H, k)
+        width[sel] = xs.max(axis=0) - xs.min(axis=0)
+        mid_x[sel] = 0.5 * (xs.max(axis=0) + xs.min(axis=0))
+        min_z[sel] = (hull @ zg[sel].T).min(axis=0)
+    offset = lat * np.maximum(room - width, 0.0) / 2  # outline centre from the palm centre, still fitting
+    origins = (mid_x - offset)[:, None] * xg + (min_z - gap)[:, None] * zg
+    poses = _poses(slices, cands[:, 0].astype(int), theta, origins)
+    keep = (width < room) & (_lowest_z(design, poses, open_corners) >= -TABLE_TOL_MM)  # open gripper clear
+    kept = np.flatnonzero(keep)
+    if not len(kept):
         return []
+    pts_list, nrm_list, seg_list = [], [], []
+    for j, k in enumerate(kept.tolist()):
+        sl = slices[int(cands[k, 0])]
+        rel = sl.points_mm - origins[k]
+        pts_list.append(np.stack([rel @ xg[k], rel @ zg[k]], axis=1))
+        nrm_list.append(np.stack([sl.normals @ xg[k], sl.normals @ zg[k]], axis=1))
+        seg_list.append(np.full(len(rel), j))
     res = close_outlines(design, np.concatenate(pts_list), np.concatenate(nrm_list), np.concatenate(seg_list),
                          len(kept), mechanism=mechanism)
     touches = np.asarray(res.contact_mask.any(axis=2))
@@ -269,25 +265,41 @@ def _evaluate(design: GripperDesign, target: _Target, slices: list[Slice], cands
     idx = np.flatnonzero(ok)
     if len(idx):
         links = link_rectangles(model, res.q_history_rad[idx]).reshape(len(idx), -1, 2)
-        lowest = _lowest_z(design, np.stack([poses[j] for j in idx]), links)
-        idx = idx[lowest >= -TABLE_TOL_MM]
-    grasps: list[Grasp] = []
-    for j in idx[:wanted]:
-        c = kept[j]
-        grasps.append(_lift(target, slices[int(cands[c, 0])], cands[c], poses[j], origins[j], res, j))
+        idx = idx[_lowest_z(design, poses[kept[idx]], links) >= -TABLE_TOL_MM]
+    chosen: list[int] = idx[:wanted].tolist()
+    lifted = [_lift(slices[int(cands[kept[j], 0])], poses[kept[j]], origins[kept[j]], xg[kept[j]], zg[kept[j]],
+                    res, j) for j in chosen]
+    quality = evaluate_grasps([(p3, n3) for p3, n3, *_ in lifted], target.friction_ratio, target.center_mm,
+                              target.max_radius_mm)
+    grasps = []
+    for i, (j, (p3, n3, fingers, links_)) in enumerate(zip(chosen, lifted, strict=True)):
+        c = int(kept[j])
+        sl = slices[int(cands[c, 0])]
+        grasps.append(Grasp(
+            object_name=target.name, object_T_gripper=poses[c], slice_axis=sl.axis_index,
+            slice_offset_mm=sl.offset_mm, approach_rad=float(theta[c]), palm_gap_mm=float(gap[c]),
+            lateral_offset_mm=float(offset[c]), contact_points_mm=p3, contact_normals=n3,
+            contact_finger=fingers.astype(np.int64), contact_link=links_.astype(np.int64),
+            contact_along_mm=res.contact_along_mm[j][fingers, links_], q_final_rad=res.q_final_rad[j],
+            q_history_rad=res.q_history_rad[j], free_mask=res.free_mask[j],
+            end_reasons=(END_REASONS[res.end_code[j, 0]], END_REASONS[res.end_code[j, 1]]),
+            friction_ratio=target.friction_ratio, quality=quality[i],
+        ))
     return grasps
 
 
-def _pose(s: Slice, theta: float, origin_2d: np.ndarray) -> np.ndarray:
-    """object_T_gripper: gripper z = approach in the slice plane, y = slice normal, origin = palm centre."""
-    rot = s.to_3d[:3, :3]
-    u, v, n = rot[:, 0], rot[:, 1], rot[:, 2]
-    z = math.cos(theta) * u + math.sin(theta) * v
-    y = n
-    x = np.cross(y, z)
-    T = np.eye(4)
-    T[:3, 0], T[:3, 1], T[:3, 2] = x, y, z
-    T[:3, 3] = s.to_3d[:3, 3] + origin_2d[0] * u + origin_2d[1] * v
+def _poses(slices: list[Slice], idx: np.ndarray, theta: np.ndarray, origins: np.ndarray) -> np.ndarray:
+    """object_T_gripper (C, 4, 4): gripper z = approach in the slice plane, y = slice normal,
+    origin = palm centre."""
+    to_3d = np.stack([slices[i].to_3d for i in range(len(slices))])[idx]
+    u, v, y = to_3d[:, :3, 0], to_3d[:, :3, 1], to_3d[:, :3, 2]
+    z = np.cos(theta)[:, None] * u + np.sin(theta)[:, None] * v
+    x = np.stack([y[:, 1] * z[:, 2] - y[:, 2] * z[:, 1], y[:, 2] * z[:, 0] - y[:, 0] * z[:, 2],
+                  y[:, 0] * z[:, 1] - y[:, 1] * z[:, 0]], axis=1)
+    T = np.zeros((len(idx), 4, 4))
+    T[:, :3, 0], T[:, :3, 1], T[:, :3, 2] = x, y, z
+    T[:, :3, 3] = to_3d[:, :3, 3] + origins[:, :1] * u + origins[:, 1:] * v
+    T[:, 3, 3] = 1.0
     return T
 
 
@@ -313,27 +325,18 @@ def _lowest_z(design: GripperDesign, poses: np.ndarray, corners: np.ndarray) -> 
     return base.min(axis=1) - np.abs(z_row[:, 1]) * design.link_width_mm / 2
 
 
-def _lift(target: _Target, s: Slice, cand: np.ndarray, pose: np.ndarray, origin: np.ndarray, res: BatchClosing,
-          j: int) -> Grasp:
+def _lift(s: Slice, pose: np.ndarray, origin: np.ndarray, xg: np.ndarray, zg: np.ndarray, res: BatchClosing,
+          j: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Contacts of closing j in the object frame: points (k, 3) at the depth of the cross-section
+    they lie on, unit normals (k, 3), and their finger and link indices."""
     R, t = pose[:3, :3], pose[:3, 3]
     fingers, links = np.nonzero(res.contact_mask[j])
     p2 = res.contact_point_mm[j][fingers, links]
     n2 = res.contact_normal[j][fingers, links]
-    xg, zg = _frames(np.array(cand[1]))
     in_slice = origin + p2[:, :1] * xg + p2[:, 1:] * zg
     nearest = np.argmin(np.linalg.norm(s.points_mm[None, :, :] - in_slice[:, None, :], axis=2), axis=1)
     depth = s.depth_mm[nearest]
     p3 = t + p2[:, :1] * R[:, 0] + depth[:, None] * R[:, 1] + p2[:, 1:] * R[:, 2]
     n3 = n2[:, :1] * R[:, 0] + n2[:, 1:] * R[:, 2]
     n3 = n3 / np.linalg.norm(n3, axis=1, keepdims=True)
-    q = evaluate_grasp(p3, n3, target.friction_ratio, target.center_mm, target.max_radius_mm)
-    si, theta, gap, lat = cand
-    return Grasp(
-        object_name=target.name, object_T_gripper=pose, slice_axis=s.axis_index, slice_offset_mm=s.offset_mm,
-        approach_rad=float(theta), palm_gap_mm=float(gap), lateral_offset_mm=float(lat),
-        contact_points_mm=p3, contact_normals=n3, contact_finger=fingers.astype(np.int64),
-        contact_link=links.astype(np.int64), contact_along_mm=res.contact_along_mm[j][fingers, links],
-        q_final_rad=res.q_final_rad[j], q_history_rad=res.q_history_rad[j], free_mask=res.free_mask[j],
-        end_reasons=(END_REASONS[res.end_code[j, 0]], END_REASONS[res.end_code[j, 1]]),
-        friction_ratio=target.friction_ratio, quality=q,
-    )
+    return p3, n3, fingers, links

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
@@ -75,6 +76,13 @@ class GraspQualities:
                             self.reasons[i], int(self.num_contacts[i]), int(self.rank[i]))
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b over the last axis (numpy's cross is slow for small arrays)."""
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
 def tangent_basis(points_mm: np.ndarray, normals: np.ndarray, center_mm: np.ndarray) -> tuple[np.ndarray,
                                                                                              np.ndarray]:
     """Two unit tangents (N, 3) per contact, orthogonal to the normal and to each other.
@@ -84,18 +92,20 @@ def tangent_basis(points_mm: np.ndarray, normals: np.ndarray, center_mm: np.ndar
     grasp; where the lever arm is (nearly) along the normal, the world axis least aligned with
     the normal is projected instead.
     """
-    n = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    n = normals / np.sqrt(np.sum(normals * normals, axis=-1, keepdims=True))
     lever = points_mm - center_mm
     proj = lever - np.sum(lever * n, axis=-1, keepdims=True) * n
-    proj_len = np.linalg.norm(proj, axis=-1)
-    lever_len = np.linalg.norm(lever, axis=-1)
-    axes = np.eye(3)[np.argmin(np.abs(n), axis=-1)]
-    fallback = axes - np.sum(axes * n, axis=-1, keepdims=True) * n
+    proj_len = np.sqrt(np.sum(proj * proj, axis=-1))
+    lever_len = np.sqrt(np.sum(lever * lever, axis=-1))
     use_lever = proj_len > 1e-6 * np.maximum(lever_len, 1.0)
-    t1 = np.where(use_lever[..., None], proj, fallback)
-    t1 = t1 / np.linalg.norm(t1, axis=-1, keepdims=True)
-    t2 = np.cross(n, t1)
-    return t1, t2
+    if use_lever.all():
+        t1 = proj / proj_len[..., None]
+    else:
+        axes = np.eye(3)[np.argmin(np.abs(n), axis=-1)]
+        fallback = axes - np.sum(axes * n, axis=-1, keepdims=True) * n
+        t1 = np.where(use_lever[..., None], proj, fallback)
+        t1 = t1 / np.sqrt(np.sum(t1 * t1, axis=-1, keepdims=True))
+    return t1, _cross(n, t1)
 
 
 def contact_wrenches(points_mm: np.ndarray, normals: np.ndarray, mu: float, center_mm: np.ndarray,
@@ -121,21 +131,18 @@ def contact_wrenches(points_mm: np.ndarray, normals: np.ndarray, mu: float, cent
     if max_radius_mm <= 0:
         raise ValueError(f"max_radius_mm must be positive, got {max_radius_mm}")
     c = np.asarray(center_mm, dtype=float).reshape(3)
-    n = nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
+    n = nrm / np.sqrt(np.sum(nrm * nrm, axis=1, keepdims=True))
     t1, t2 = tangent_basis(p, n, c)
-    theta = 2 * np.pi * np.arange(num_edges) / num_edges
-    f = (n[:, None, :] + mu * (np.cos(theta)[None, :, None] * t1[:, None, :]
-                               + np.sin(theta)[None, :, None] * t2[:, None, :]))
-    tau = np.cross((p - c)[:, None, :], f) / max_radius_mm
+    cos_t, sin_t = _edge_angles(num_edges)
+    f = n[:, None, :] + mu * (cos_t[None, :, None] * t1[:, None, :] + sin_t[None, :, None] * t2[:, None, :])
+    tau = _cross(np.broadcast_to((p - c)[:, None, :], f.shape), f) / max_radius_mm
     return np.concatenate([f, tau], axis=2).reshape(-1, 6)
 
 
-def _distinct_contacts(points: np.ndarray, normals: np.ndarray) -> int:
-    if len(points) == 0:
-        return 0
-    n = normals / np.linalg.norm(normals, axis=1, keepdims=True)
-    key = np.concatenate([np.round(points / COINCIDENT_MM), np.round(n / 1e-9)], axis=1)
-    return len(np.unique(key, axis=0))
+@lru_cache(maxsize=8)
+def _edge_angles(num_edges: int) -> tuple[np.ndarray, np.ndarray]:
+    theta = 2 * np.pi * np.arange(num_edges) / num_edges
+    return np.cos(theta), np.sin(theta)
 
 
 def _degenerate(num_distinct: int, num_given: int, mu: float, rank: int) -> str:
@@ -160,36 +167,10 @@ def evaluate_grasp(points_mm: np.ndarray, normals: np.ndarray, mu: float, center
     """
     p = np.asarray(points_mm, dtype=float).reshape(-1, 3)
     n = np.asarray(normals, dtype=float).reshape(-1, 3)
-    given = len(p)
-    if given == 0:
-        return GraspQuality(0.0, 0.0, False, "no contacts", 0, 0)
-    distinct = _distinct_contacts(p, n)
-    # without friction every edge of a pyramid is the normal itself: one wrench per contact
-    w = contact_wrenches(p, n, max(mu, 0.0), center_mm, max_radius_mm, num_edges if mu > 0 else 1)
-    rank = _rank(w)
-    if distinct < 2 or rank < 6:
-        return GraspQuality(0.0, 0.0, False, _degenerate(distinct, given, mu, rank), given, rank)
-    try:
-        hull = ConvexHull(w, qhull_options=QHULL_OPTIONS)
-    except QhullError as exc:  # pragma: no cover - the rank check should make this unreachable
-        return GraspQuality(0.0, 0.0, False, f"qhull failed: {str(exc).splitlines()[0]}", given, rank)
-    volume = float(hull.volume)
-    if volume < MIN_VOLUME:
-        return GraspQuality(0.0, 0.0, False, f"flat hull (volume {volume:.1e} is joggle noise)", given, rank)
-    max_offset = float(hull.equations[:, -1].max())
-    if max_offset < -FORCE_CLOSURE_TOL:
-        return GraspQuality(volume, -max_offset, True, "force closure", given, rank)
-    return GraspQuality(volume, 0.0, False, "not force closure: the origin is not strictly inside the hull",
-                        given, rank)
-
-
-def _rank(w: np.ndarray) -> int:
-    if len(w) < 2:
-        return 0
-    s = np.linalg.svd(w - w.mean(axis=0), compute_uv=False)
-    if s[0] <= 0:
-        return 0
-    return int((s > RANK_TOL_RATIO * s[0]).sum())
+    if len(p) != len(n):
+        raise ValueError(f"{len(p)} contact points but {len(n)} normals")
+    return evaluate_padded(p[None], n[None], np.array([len(p)]), mu, center_mm, max_radius_mm,
+                           num_edges=num_edges)[0]
 
 
 def evaluate_grasps(contact_sets: Sequence[tuple[np.ndarray, np.ndarray]], mu: float | np.ndarray,
@@ -197,28 +178,93 @@ def evaluate_grasps(contact_sets: Sequence[tuple[np.ndarray, np.ndarray]], mu: f
                     num_edges: int = NUM_FRICTION_EDGES) -> GraspQualities:
     """`evaluate_grasp` over many contact sets; mu, centres (3,)|(G, 3) and radii broadcast per grasp."""
     g = len(contact_sets)
-    mus = np.broadcast_to(np.asarray(mu, dtype=float), (g,))
-    cs = np.broadcast_to(np.asarray(centers_mm, dtype=float), (g, 3))
-    rs = np.broadcast_to(np.asarray(max_radii_mm, dtype=float), (g,))
-    vol = np.zeros(g)
-    eps = np.zeros(g)
-    fc = np.zeros(g, dtype=bool)
-    rank = np.zeros(g, dtype=np.int64)
-    num = np.zeros(g, dtype=np.int64)
-    reasons = []
-    for i, (pts, nrm) in enumerate(contact_sets):
-        q = evaluate_grasp(pts, nrm, float(mus[i]), cs[i], float(rs[i]), num_edges=num_edges)
-        vol[i], eps[i], fc[i], rank[i], num[i] = q.volume, q.epsilon, q.force_closure, q.rank, q.num_contacts
-        reasons.append(q.reason)
-    return GraspQualities(vol, eps, fc, rank, num, tuple(reasons))
+    counts = np.array([len(np.asarray(p).reshape(-1, 3)) for p, _ in contact_sets], dtype=np.int64)
+    width = max(int(counts.max()) if g else 0, 1)
+    pts = np.zeros((g, width, 3))
+    nrm = np.zeros((g, width, 3))
+    for i, (p, n) in enumerate(contact_sets):
+        k = counts[i]
+        pts[i, :k] = np.asarray(p, dtype=float).reshape(-1, 3)
+        nrm[i, :k] = np.asarray(n, dtype=float).reshape(-1, 3)
+    return evaluate_padded(pts, nrm, counts, mu, centers_mm, max_radii_mm, num_edges=num_edges)
 
 
 def evaluate_padded(points_mm: np.ndarray, normals: np.ndarray, counts: np.ndarray, mu: float | np.ndarray,
                     centers_mm: np.ndarray, max_radii_mm: float | np.ndarray, *,
                     num_edges: int = NUM_FRICTION_EDGES) -> GraspQualities:
-    """`evaluate_grasps` on padded arrays: points and normals (G, C, 3), counts (G,) valid rows each."""
-    sets = [(points_mm[i, : int(k)], normals[i, : int(k)]) for i, k in enumerate(np.asarray(counts))]
-    return evaluate_grasps(sets, mu, centers_mm, max_radii_mm, num_edges=num_edges)
+    """Qualities of G padded contact sets: points and normals (G, C, 3), counts (G,) valid rows each.
+
+    Wrenches, distinct-contact counts and ranks are computed for all grasps at once; qhull runs
+    only for the full-rank sets.
+    """
+    pts = np.asarray(points_mm, dtype=float)
+    nrm = np.array(normals, dtype=float)
+    if pts.shape[1] == 0:  # no contact slots at all: one empty slot keeps the shapes regular
+        pts = np.zeros((pts.shape[0], 1, 3))
+        nrm = np.zeros((pts.shape[0], 1, 3))
+    g, c = pts.shape[:2]
+    counts = np.asarray(counts, dtype=np.int64)
+    mus = np.broadcast_to(np.asarray(mu, dtype=float), (g,))
+    cs = np.broadcast_to(np.asarray(centers_mm, dtype=float), (g, 3))
+    rs = np.broadcast_to(np.asarray(max_radii_mm, dtype=float), (g,))
+    if np.any(rs <= 0):
+        raise ValueError(f"max_radius_mm must be positive, got {rs.min()}")
+    valid = np.arange(c)[None, :] < counts[:, None]  # (G, C)
+    nrm[~valid] = (0.0, 0.0, 1.0)  # keep the padding finite
+    n = nrm / np.sqrt(np.sum(nrm * nrm, axis=-1, keepdims=True))
+    # distinct contacts: an earlier valid contact with the same place and normal makes one a repeat
+    same = ((np.sqrt(np.sum((pts[:, :, None] - pts[:, None, :]) ** 2, axis=-1)) <= COINCIDENT_MM)
+            & (np.sum(n[:, :, None] * n[:, None, :], axis=-1) >= 1.0 - 1e-12)
+            & valid[:, :, None] & valid[:, None, :])
+    repeat = np.triu(same, k=1).any(axis=1)
+    distinct = (valid & ~repeat).sum(axis=1)
+    # edge wrenches (G, C, E, 6); frictionless pyramids collapse onto their normals
+    t1, t2 = tangent_basis(pts, n, cs[:, None, :])
+    cos_t, sin_t = _edge_angles(num_edges)
+    m = np.maximum(mus, 0.0)[:, None, None, None]
+    f = n[:, :, None, :] + m * (cos_t[None, None, :, None] * t1[:, :, None, :]
+                                + sin_t[None, None, :, None] * t2[:, :, None, :])
+    lever = np.broadcast_to((pts - cs[:, None, :])[:, :, None, :], f.shape)
+    w = np.concatenate([f, _cross(lever, f) / rs[:, None, None, None]], axis=-1)
+    # affine rank: centre on the valid rows' mean, padding rows at the mean
+    e = num_edges
+    row_valid = np.repeat(valid, e, axis=1)  # (G, C·E)
+    flat = w.reshape(g, c * e, 6)
+    mean = np.sum(np.where(row_valid[..., None], flat, 0.0), axis=1) / np.maximum(counts * e, 1)[:, None]
+    centred = np.where(row_valid[..., None], flat - mean[:, None, :], 0.0)
+    sv = np.linalg.svd(centred, compute_uv=False) if g else np.zeros((0, 6))
+    top = sv[:, :1]
+    rank = np.where(top[:, 0] > 0, (sv > RANK_TOL_RATIO * np.maximum(top, 1e-300)).sum(axis=1), 0)
+    rank = np.where(counts > 0, rank, 0).astype(np.int64)
+
+    vol = np.zeros(g)
+    eps = np.zeros(g)
+    fc = np.zeros(g, dtype=bool)
+    reasons: list[str] = []
+    for i in range(g):
+        if counts[i] == 0:
+            reasons.append("no contacts")
+            continue
+        if distinct[i] < 2 or rank[i] < 6:
+            reasons.append(_degenerate(int(distinct[i]), int(counts[i]), float(mus[i]), int(rank[i])))
+            continue
+        vol[i], eps[i], fc[i], reason = _hull_quality(flat[i][row_valid[i]])
+        reasons.append(reason)
+    return GraspQualities(vol, eps, fc, rank, counts.copy(), tuple(reasons))
+
+
+def _hull_quality(w: np.ndarray) -> tuple[float, float, bool, str]:
+    try:
+        hull = ConvexHull(w, qhull_options=QHULL_OPTIONS)
+    except QhullError as exc:  # pragma: no cover - the rank check should make this unreachable
+        return 0.0, 0.0, False, f"qhull failed: {str(exc).splitlines()[0]}"
+    volume = float(hull.volume)
+    if volume < MIN_VOLUME:
+        return 0.0, 0.0, False, f"flat hull (volume {volume:.1e} is joggle noise)"
+    max_offset = float(hull.equations[:, -1].max())
+    if max_offset < -FORCE_CLOSURE_TOL:
+        return volume, -max_offset, True, "force closure"
+    return volume, 0.0, False, "not force closure: the origin is not strictly inside the hull"
 
 
 def pool_quality(volume: np.ndarray, force_closure: np.ndarray) -> float:
