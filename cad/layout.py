@@ -295,7 +295,7 @@ def palm_layout(d: GripperDesign) -> PalmLayout:
     around = max(MOTOR_DIAMETER_MM / 2, dr.flange_r + 1.0)
     x_motor_far = half - dr.spool_centre[0] + around
     x_motor_near = half - dr.spool_centre[0] - around
-    size_x = 2 * (max(half + d.link_thickness_mm / 2, x_motor_far, half - dr.channel[0]) + 4.0)
+    size_x = 2 * (max(half + d.link_thickness_mm / 2, x_motor_far, half - dr.channel[0]) + 5.0)
     ext, _, screws = knuckle_foot(d)
     size_y = 2 * max(dr.motor_y0 + MOTOR_LENGTH_MM, d.link_width_mm / 2 + ext + 4.0)
     depth = -(dr.spool_centre[2] - around - max(3.0, 2 * d.min_wall_mm))

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 import trimesh
-from manifold3d import JoinType
+from manifold3d import JoinType, OpType
 
 from cad import layout as geo
 from cad.primitive import (
@@ -152,8 +152,8 @@ def _tongue_cutters(d: GripperDesign, j: geo.JointLayout, joint: str, pulley_r: 
     # the spring's tongue leg: relaxed when the slot pair is 180° apart, i.e. at q = -preload
     a_t = math.radians(90.0 - spring.preload_deg)
     u = (math.cos(a_t), math.sin(a_t))
-    leg = stroke([(u[0] * (seat_r - 0.3), u[1] * (seat_r - 0.3)),
-                  (u[0] * (seat_r + spring.leg_length_mm), u[1] * (seat_r + spring.leg_length_mm))],
+    # leg slots run out from the axis through the bore, so they never graze the bore's wall
+    leg = stroke([(0.0, 0.0), (u[0] * (seat_r + spring.leg_length_mm), u[1] * (seat_r + spring.leg_length_mm))],
                  spring.wire_mm / 2 + j.clearance, res)
     ys = y0 + seat_depth
     cut.append(extrude_xz(leg, ys - spring.wire_mm - j.clearance, ys + 0.2))
@@ -161,18 +161,40 @@ def _tongue_cutters(d: GripperDesign, j: geo.JointLayout, joint: str, pulley_r: 
     return cut
 
 
-def _fan(origin_fn: Callable[[float], tuple[float, float]], limit_rad: float, half: float, reach: float,
-         radius: float, res: str) -> CrossSection:
-    """Region swept by a tendon of half width `half` that leaves the link along (sin q, -cos q) from
-    origin_fn(q), for q in [0, limit]: the quads between consecutive tangent lines, offset by `half`."""
+def _fan(origin_fn: Callable[[float], tuple[float, float]], limit_rad: float, reach: float,
+         radius: float) -> list[np.ndarray]:
+    """Skeleton of the region swept by a tendon leaving the link along (sin q, -cos q) from
+    origin_fn(q), q in [0, limit]: the quads between consecutive tangent lines (offset later)."""
     qs = np.linspace(0.0, limit_rad, _arc_steps(limit_rad, radius))
     quads = []
     for qa, qb in zip(qs[:-1], qs[1:], strict=True):
         (ax, az), (bx, bz) = origin_fn(float(qa)), origin_fn(float(qb))
         quads.append(np.array([(ax, az), (ax + reach * math.sin(qa), az - reach * math.cos(qa)),
                                (bx + reach * math.sin(qb), bz - reach * math.cos(qb)), (bx, bz)]))
-    swept = CrossSection([polygon(q).to_polygons()[0] for q in quads])
-    return swept.offset(half, JoinType.Round, 2.0, segments(half, res))
+    return quads
+
+
+#: Half width of the skeleton bands that are offset into tendon paths [mm].
+_SKELETON_MM = 0.01
+
+
+def _band(points: list[tuple[float, float]]) -> list[np.ndarray]:
+    """Thin quads along a polyline (the skeleton of a tendon path)."""
+    out = []
+    for (ax, az), (bx, bz) in zip(points[:-1], points[1:], strict=True):
+        t = np.array([bx - ax, bz - az])
+        n = np.array([-t[1], t[0]]) / max(float(np.hypot(*t)), 1e-12) * _SKELETON_MM
+        a, b = np.array([ax, az]), np.array([bx, bz])
+        out.append(np.array([a - n, b - n, b + n, a + n]))
+    return out
+
+
+def _tendon_path(skeleton: list[np.ndarray], half: float, res: str) -> CrossSection:
+    """One round offset of a tendon path's skeleton: a single, self-consistent outline (no coincident
+    arcs from separately built circles, which would not survive an STL round trip)."""
+    sections = [polygon(q) for q in skeleton]
+    merged = CrossSection.batch_boolean(sections, OpType.Add) if len(sections) > 1 else sections[0]
+    return merged.offset(half - _SKELETON_MM, JoinType.Round, 2.0, segments(half, res))
 
 
 #: Largest inward sag [mm] of the polygonal groove bottom below its true circle.
@@ -200,10 +222,9 @@ def _groove(j: geo.JointLayout, r: float, limit_deg: float, res: str) -> list[Ma
     ks = range(-int(math.ceil(math.radians(30) / step)), int(math.ceil(theta_a / step)) + 1)
     arc = [(rc * math.cos(k * step), rc * math.sin(k * step)) for k in ks]
     reach = j.thickness + 2.0
-    fan = _fan(lambda q: (rc * math.cos(q), rc * math.sin(q)), limit, a, reach, rc, res)
+    fan = _fan(lambda q: (rc * math.cos(q), rc * math.sin(q)), limit, reach, rc)
     anchor = arc[-1]
-    cross = stroke([anchor, (-j.boss_r - 1.0, anchor[1])], a, res)
-    sketch = stroke(arc, a, res) + fan + cross
+    sketch = _tendon_path(fan + _band(arc) + _band([anchor, (-j.boss_r - 1.0, anchor[1])]), a, res)
     knot_r = 1.5 * j.tendon + j.clearance
     return [
         extrude_xz(sketch, j.groove_y - a, j.groove_y + a),
@@ -215,7 +236,7 @@ def _fork_cutters(d: GripperDesign, j: geo.JointLayout, joint_z: float, child_jo
     """Press bore in cheek A, the child's spring-leg slot in cheek A, the hall PCB slot in cheek B."""
     seat_r, _ = geo.spring_seat(d, child_joint)
     spring = geo.torsion_spring(d, child_joint)
-    leg = stroke([(0.0, joint_z - (seat_r - 0.3)), (0.0, joint_z - (seat_r + spring.leg_length_mm))],
+    leg = stroke([(0.0, joint_z), (0.0, joint_z - (seat_r + spring.leg_length_mm))],
                  spring.wire_mm / 2 + j.clearance, res)
     s = j.pcb_side
     return [
@@ -303,8 +324,8 @@ def build_proximal(d: GripperDesign, resolution: str = "draft") -> Part:
     r_pass = geo.pass_radius_mm(d)
     a = j.groove_half
     limit = math.radians(d.proximal_joint_limit_deg)
-    fan = _fan(lambda q: (r_pass, 0.0), limit, a, j.thickness + 2.0, r_pass, res)
-    branch2 = fan + stroke([(r_pass, 0.0), (r2, L1)], a, res)
+    fan = _fan(lambda q: (r_pass, 0.0), limit, j.thickness + 2.0, r_pass)
+    branch2 = _tendon_path(fan + _band([(r_pass, 0.0), (r2, L1)]), a, res)
     cut = [
         *_tongue_cutters(d, j, "proximal", r1, d.proximal_joint_limit_deg, res),
         extrude_xz(branch2, j.pass_y - a, j.pass_y + a),
@@ -409,7 +430,7 @@ def build_palm(d: GripperDesign, resolution: str = "draft") -> Part:
     bottom = -pl.depth - pl.boss_t
     p = pcd / 2 / math.sqrt(2)
     bolts = [(p, p), (-p, p), (-p, -p), (p, -p)]
-    outline = chamfer_rect(-sx / 2, -sy / 2, sx / 2, sy / 2, 4.0)
+    outline = chamfer_rect(-sx / 2, -sy / 2, sx / 2, sy / 2, 3.0)
     flange = disk(0.0, 0.0, boss_d / 2, res)
     for hx, hy in bolts:
         outline = outline - disk(hx, hy, cbore / 2, res)

@@ -76,7 +76,7 @@ def apply(solid: Manifold, a_T_b: np.ndarray) -> Manifold:
 # ---------------------------------------------------------------- 2-D
 
 
-def polygon(points: Sequence[Sequence[float]]) -> CrossSection:
+def polygon(points: Sequence[Sequence[float]] | np.ndarray) -> CrossSection:
     """A simple polygon (any orientation) as a cross-section."""
     pts = np.asarray(points, dtype=float)
     area = 0.5 * float(np.dot(pts[:, 0], np.roll(pts[:, 1], -1)) - np.dot(np.roll(pts[:, 0], -1), pts[:, 1]))
@@ -133,21 +133,30 @@ XZ_T_SKETCH = rot_x(math.pi / 2)
 YZ_T_SKETCH = np.array([[0.0, 0, 1, 0], [1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 0, 1]])
 
 
+#: Sketch vertices closer than this [mm] are merged before extrusion: float32 STL would merge them
+#: anyway and leave the reloaded mesh open.
+SKETCH_TOLERANCE_MM = 1e-3
+
+
+def _clean(section: CrossSection) -> CrossSection:
+    return section.simplify(SKETCH_TOLERANCE_MM)
+
+
 def extrude_xz(section: CrossSection, y0: float, y1: float) -> Manifold:
     """Extrude a sketch drawn in the part's x-z plane (X = x, Y = z) over y in [y0, y1]."""
-    solid = section.extrude(y1 - y0)
+    solid = _clean(section).extrude(y1 - y0)
     return apply(solid, translation(0.0, y1, 0.0) @ XZ_T_SKETCH)
 
 
 def extrude_yz(section: CrossSection, x0: float, x1: float) -> Manifold:
     """Extrude a sketch drawn in the part's y-z plane (X = y, Y = z) over x in [x0, x1]."""
-    solid = section.extrude(x1 - x0)
+    solid = _clean(section).extrude(x1 - x0)
     return apply(solid, translation(x0, 0.0, 0.0) @ YZ_T_SKETCH)
 
 
 def extrude_xy(section: CrossSection, z0: float, z1: float) -> Manifold:
     """Extrude a sketch drawn in the x-y plane over z in [z0, z1]."""
-    return section.extrude(z1 - z0).translate((0.0, 0.0, z0))
+    return _clean(section).extrude(z1 - z0).translate((0.0, 0.0, z0))
 
 
 def box(x0: float, y0: float, z0: float, x1: float, y1: float, z1: float) -> Manifold:
