@@ -22,6 +22,8 @@ from typing import Any
 import numpy as np
 import trimesh
 
+from cad.assembly import INSTANCES, assemble
+from cad.part import Part, build_parts
 from studio.derived import derive
 from studio.design import (
     FIELD_SPECS,
@@ -33,7 +35,8 @@ from studio.design import (
     write_atomic,
 )
 from studio.errors import DesignError, JobCancelled, ObjectError, StudioError
-from studio.planar import FingerGeometry, PlanarClosing, close_against_outline
+from studio.mechanism import FingerMechanism, MotorModel
+from studio.planar import PlanarClosing, close_against_outline
 
 #: Environment variable that overrides where designs are autosaved and saved by name.
 DESIGNS_DIR_ENV = "GRIPPER_STUDIO_DESIGNS_DIR"
@@ -108,60 +111,6 @@ class DesignStore:
         return load_design(path) if path.exists() else None
 
 
-# ---------------------------------------------------------------- geometry (stand-in until cad lands)
-#
-# Until `cad.part.build_parts` and `cad.assembly.assemble` exist, the 3-D view shows the planar
-# closing model's link rectangles extruded across the link width. The three functions below have
-# the signatures of the cad calls they stand in for, so the switch is a change of import.
-
-INSTANCES: dict[str, str] = {
-    "palm": "palm",
-    **{f"finger_{i}_{p}": p for i in (0, 1) for p in ("knuckle", "proximal", "distal")},
-}
-
-
-def _box(lo: tuple[float, float, float], hi: tuple[float, float, float]) -> trimesh.Trimesh:
-    lo_a, hi_a = np.asarray(lo, float), np.asarray(hi, float)
-    box = trimesh.creation.box(extents=hi_a - lo_a)
-    box.apply_translation((lo_a + hi_a) / 2)
-    return box
-
-
-def _build_parts(design: GripperDesign, resolution: str) -> dict[str, trimesh.Trimesh]:
-    """Each part in its own frame (mm): links start at their proximal joint axis and run along +z."""
-    t, w = design.link_thickness_mm, design.link_width_mm
-    span = design.palm_width_mm + t + 10.0
-    return {
-        "palm": _box((-span / 2, -w / 2 - 5.0, -12.0), (span / 2, w / 2 + 5.0, 0.0)),
-        "knuckle": _box((-t / 2, -w / 2, 0.0), (t / 2, w / 2, design.knuckle_length_mm)),
-        "proximal": _box((-t / 2, -w / 2, 0.0), (t / 2, w / 2, design.proximal_length_mm)),
-        "distal": _box((-t / 2, -w / 2, 0.0), (t / 2, w / 2, design.distal_length_mm)),
-    }
-
-
-def _pose(x: float, z: float, theta: float) -> np.ndarray:
-    """A transform rotating by theta about +y then translating to (x, 0, z)."""
-    c, s = math.cos(theta), math.sin(theta)
-    T = np.eye(4)
-    T[:3, :3] = [[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]]
-    T[0, 3], T[2, 3] = x, z
-    return T
-
-
-def _assemble(design: GripperDesign, q_rad: np.ndarray, carriage_mm: np.ndarray,
-              spool_rad: np.ndarray) -> dict[str, np.ndarray]:
-    """gripper_T_instance (mm) of every instance at joint angles q (2 fingers, 2 joints)."""
-    poses = {"palm": np.eye(4)}
-    for i in (0, 1):
-        g = FingerGeometry.from_design(design, i)
-        j1, j2, _ = g.joints(q_rad[i])
-        phi1, phi2 = float(q_rad[i][0]), float(q_rad[i][0] + q_rad[i][1])
-        poses[f"finger_{i}_knuckle"] = _pose(g.base_x_mm, 0.0, 0.0)
-        poses[f"finger_{i}_proximal"] = _pose(float(j1[0]), float(j1[1]), -g.side * phi1)
-        poses[f"finger_{i}_distal"] = _pose(float(j2[0]), float(j2[1]), -g.side * phi2)
-    return poses
-
-
 # ---------------------------------------------------------------- scene layout
 
 
@@ -185,16 +134,23 @@ def _translation(xyz: Any) -> np.ndarray:
     return T
 
 
-def _placement(design: GripperDesign, obj: Any | None) -> Layout:
-    """The start of `studio.sim.trial.Scene` without physics: its placement rule, no jitter."""
+def _placed(obj: Any) -> Any:
+    """The object turned as a trial puts it on the table (a tall bottle lies on its side)."""
     from studio.sim import trial as sim_trial  # pybullet only when a layout is asked for
+
+    return sim_trial.placed_object(obj)
+
+
+def _placement(design: GripperDesign, obj: Any | None, placed: Any | None) -> Layout:
+    """The start of `studio.sim.trial.Scene` without physics: its placement rule, no jitter."""
+    from studio.sim import trial as sim_trial
 
     down = trimesh.transformations.quaternion_matrix(sim_trial.DOWN_WXYZ)
     finger_mm = design.knuckle_length_mm + design.proximal_length_mm + design.distal_length_mm
     table_mm = sim_trial.TABLE_CLEARANCE_M * 1000
     if obj is None:
         return Layout(_translation((0.0, 0.0, finger_mm + table_mm)) @ down, None, None, None)
-    placed = sim_trial.placed_object(obj)
+    assert placed is not None
     b = np.asarray(placed.mesh.bounds)
     ext = b[1] - b[0]
     yaw = 0.0 if ext[0] <= ext[1] else math.pi / 2
@@ -250,12 +206,12 @@ class Session:
         self._redo: list[GripperDesign] = []
         self._merge_key: str | None = None
         self._dirty = False
-        self._parts: OrderedDict[tuple[GripperDesign, str], dict[str, trimesh.Trimesh]] = OrderedDict()
-        self._closing: OrderedDict[GripperDesign, PlanarClosing] = OrderedDict()
+        self._closing: OrderedDict[tuple[FingerMechanism, MotorModel], PlanarClosing] = OrderedDict()
         self._derived: OrderedDict[GripperDesign, dict[str, Any]] = OrderedDict()
         self.preview_fraction = 0.0
         self._object_name: str | None = DEFAULT_OBJECT
         self._uploaded: dict[str, Any] = {}
+        self._placed_cache: dict[str | None, Any] = {}
         self._layout: OrderedDict[tuple[GripperDesign, str | None], Layout] = OrderedDict()
 
     # ------------------------------------------------------------ design and history
@@ -384,24 +340,32 @@ class Session:
         """Scene instance name -> part name (two fingers share their parts)."""
         return dict(INSTANCES)
 
-    def parts(self, resolution: str = "draft") -> dict[str, trimesh.Trimesh]:
-        """Meshes (mm, part frame) of every printed part at 'draft' or 'print' resolution; cached."""
+    def cad_parts(self, resolution: str = "draft") -> dict[str, Part]:
+        """Every printed part (cad.part.Part) at 'draft' or 'print' resolution.
+
+        cad caches each part by the design fields it reads, so a one-slider change rebuilds only
+        the parts that field touches and an unchanged part comes back as the same object.
+        """
         if resolution not in ("draft", "print"):
             raise StudioError(f"resolution {resolution!r} is not known; allowed: draft, print")
-        key = (self._design, resolution)
-        if key not in self._parts:
-            self._parts[key] = _build_parts(self._design, resolution)
-            _trim(self._parts, 4)
-        self._parts.move_to_end(key)
-        return self._parts[key]
+        return build_parts(self._design, resolution)
+
+    def parts(self, resolution: str = "draft") -> dict[str, trimesh.Trimesh]:
+        """Meshes (mm, print frame) of every printed part; `preview_poses` poses them."""
+        return {name: part.mesh for name, part in self.cad_parts(resolution).items()}
 
     def closing(self) -> PlanarClosing:
-        """The free closing (no object) of the current design under the quasi-static law; cached."""
+        """The free closing (no object) of the current design under the quasi-static law.
+
+        In free air the joint-angle history depends only on the tendon network and the motor, so
+        it is cached by those: dragging a length slider does not recompute it.
+        """
         d = self._design
-        if d not in self._closing:
-            self._closing[d] = close_against_outline(d, None)
+        key = (FingerMechanism.from_design(d), MotorModel.from_design(d))
+        if key not in self._closing:
+            self._closing[key] = close_against_outline(d, None)
             _trim(self._closing, 8)
-        return self._closing[d]
+        return self._closing[key]
 
     def preview_state(self, fraction: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Joint angles (2, 2) rad, carriage travel (2,) mm and spool angle (2,) rad at a closing fraction.
@@ -426,7 +390,7 @@ class Session:
     def preview_poses(self, fraction: float | None = None) -> dict[str, np.ndarray]:
         """gripper_T_instance (4x4, mm) of every instance at a closing fraction (see `preview_state`)."""
         q, carriage, spool = self.preview_state(fraction)
-        return _assemble(self._design, q, carriage, spool)
+        return assemble(self._design, q, carriage, spool)
 
     # ------------------------------------------------------------ objects
 
@@ -468,7 +432,13 @@ class Session:
         """Gripper and object poses at the start of a trial, for the current design and object; cached."""
         key = (self._design, self._object_name)
         if key not in self._layout:
-            self._layout[key] = _placement(self._design, self.current_object)
+            obj = self.current_object
+            placed = None
+            if obj is not None:
+                if self._placed_cache.get(self._object_name) is None:
+                    self._placed_cache[self._object_name] = _placed(obj)
+                placed = self._placed_cache[self._object_name]
+            self._layout[key] = _placement(self._design, obj, placed)
             _trim(self._layout, 8)
         return self._layout[key]
 

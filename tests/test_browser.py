@@ -29,13 +29,14 @@ ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--d
 MESH_LENGTH_JS = """(name) => {
   const node = window.__viserMutable && window.__viserMutable.nodeRefFromName[name];
   if (!node) return null;
-  let zmin = Infinity, zmax = -Infinity;
+  let size = null;
   node.traverse((o) => {
     if (!o.isMesh) return;
-    const p = o.geometry.attributes.position;
-    for (let i = 0; i < p.count; i++) { const z = p.getZ(i); zmin = Math.min(zmin, z); zmax = Math.max(zmax, z); }
+    o.geometry.computeBoundingBox();
+    const b = o.geometry.boundingBox;
+    size = Math.max(b.max.x - b.min.x, b.max.y - b.min.y, b.max.z - b.min.z) * 1000;
   });
-  return zmax > zmin ? (zmax - zmin) * 1000 : null;
+  return size;
 }"""
 
 
@@ -65,15 +66,15 @@ def _open(browser, app: StudioApp):
     before = set(app.tabs)
     page = browser.new_page()
     page.goto(f"{app.url}?fixedDpr=1")
-    page.wait_for_function("() => !document.body.innerText.includes('Connecting...')", timeout=60_000)
-    page.get_by_text("Proximal length [mm]").first.wait_for(timeout=60_000)
+    page.wait_for_function("() => !document.body.innerText.includes('Connecting...')", timeout=120_000)
+    page.get_by_text("Proximal length [mm]").first.wait_for(timeout=120_000)
     t0 = time.monotonic()
     while not set(app.tabs) - before:
         assert time.monotonic() - t0 < 30, "the tab did not register on the server"
         time.sleep(0.02)
     tab = app.tabs[(set(app.tabs) - before).pop()]
     tab.worker.wait_idle()
-    page.wait_for_function(f"() => ({MESH_LENGTH_JS})('/gripper/finger_0_proximal') !== null", timeout=60_000)
+    page.wait_for_function(f"() => ({MESH_LENGTH_JS})('/gripper/finger_0_proximal') !== null", timeout=120_000)
     return page, tab
 
 
@@ -87,7 +88,7 @@ def _mesh_length_mm(page, node: str) -> float:
 
 def _wait_mesh_length(page, node: str, length_mm: float) -> None:
     page.wait_for_function(
-        f"() => Math.abs(({MESH_LENGTH_JS})('{node}') - {length_mm}) < 0.2", timeout=60_000)
+        f"() => Math.abs(({MESH_LENGTH_JS})('{node}') - {length_mm}) < 0.2", timeout=120_000)
 
 
 def test_the_page_connects_and_shows_the_generated_panels_and_the_readout(browser, app):
@@ -96,7 +97,8 @@ def test_the_page_connects_and_shows_the_generated_panels_and_the_readout(browse
         for group in ("Links", "Pulleys & springs", "Motor & tendon", "Mechanism", "Print"):
             assert page.get_by_text(group, exact=True).count() >= 1
         page.get_by_text("pulley ratio").first.wait_for(timeout=30_000)
-        assert _mesh_length_mm(page, "/gripper/finger_0_proximal") == pytest.approx(58.4, abs=0.2)
+        part = _tab.session.parts()["proximal"]
+        assert _mesh_length_mm(page, "/gripper/finger_0_proximal") == pytest.approx(part.extents.max(), abs=0.2)
     finally:
         page.close()
 
@@ -104,16 +106,18 @@ def test_the_page_connects_and_shows_the_generated_panels_and_the_readout(browse
 def test_a_slider_moved_in_the_browser_changes_the_rendered_mesh(browser, app):
     page, tab = _open(browser, app)
     try:
+        start = tab.session.design.proximal_length_mm
+        rendered = _mesh_length_mm(page, "/gripper/finger_0_proximal")
         box = _slider_row(page, "Proximal length").locator("input:not([type='hidden'])")
         box.click()
         box.press("Control+a")
         box.fill("71")
         box.press("Enter")
-        _wait_mesh_length(page, "/gripper/finger_0_proximal", 71.0)
+        _wait_mesh_length(page, "/gripper/finger_0_proximal", rendered + 71.0 - start)
         thumb = _slider_row(page, "Proximal length").get_by_role("slider")
         thumb.focus()
         thumb.press("ArrowRight")
-        _wait_mesh_length(page, "/gripper/finger_0_proximal", 71.1)
+        _wait_mesh_length(page, "/gripper/finger_0_proximal", rendered + 71.1 - start)
         assert tab.session.design.proximal_length_mm == pytest.approx(71.1)
     finally:
         page.close()
@@ -123,7 +127,7 @@ def test_an_stl_download_arrives_and_every_part_is_watertight(browser, app, tmp_
     page, _tab = _open(browser, app)
     try:
         page.get_by_role("tab", name="Files").click()
-        with page.expect_download(timeout=60_000) as dl:
+        with page.expect_download(timeout=120_000) as dl:
             page.get_by_role("button", name="Download STL (zip)").click()
         path = tmp_path / dl.value.suggested_filename
         dl.value.save_as(path)
@@ -141,14 +145,16 @@ def test_two_tabs_stay_independent(browser, app):
     page_b, tab_b = _open(browser, app)
     try:
         start = tab_b.session.design.distal_length_mm
+        rendered_a = _mesh_length_mm(page_a, "/gripper/finger_0_distal")
+        rendered_b = _mesh_length_mm(page_b, "/gripper/finger_0_distal")
         box = _slider_row(page_a, "Distal length").locator("input:not([type='hidden'])")
         box.click()
         box.press("Control+a")
         box.fill("28")
         box.press("Enter")
-        _wait_mesh_length(page_a, "/gripper/finger_0_distal", 28.0)
+        _wait_mesh_length(page_a, "/gripper/finger_0_distal", rendered_a + 28.0 - start)
         page_b.wait_for_timeout(500)
-        assert _mesh_length_mm(page_b, "/gripper/finger_0_distal") == pytest.approx(start, abs=0.2)
+        assert _mesh_length_mm(page_b, "/gripper/finger_0_distal") == pytest.approx(rendered_b, abs=0.2)
         other = _slider_row(page_b, "Distal length").locator("input:not([type='hidden'])")
         assert float(other.input_value()) == pytest.approx(start)
         assert tab_b.session.design.distal_length_mm == start

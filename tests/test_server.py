@@ -12,6 +12,7 @@ import zipfile
 import numpy as np
 import pytest
 import trimesh
+import viser.transforms as vtf
 from viser_client import HeadlessClient
 
 from studio.design import GripperDesign
@@ -59,20 +60,22 @@ def _vertex_updates(c: HeadlessClient, node: str) -> list[np.ndarray]:
 def test_assigning_a_slider_value_changes_the_session_and_the_mesh_node(app, client):
     tab = _tab(app)
     node = tab.view.gripper.nodes["finger_0_proximal"]
-    before = np.ptp(node.vertices[:, 2])
+    before = np.ptp(node.vertices, axis=0).max()
     tab.fields["proximal_length_mm"].value = 70.0
     tab.worker.wait_idle()
     assert tab.session.design.proximal_length_mm == 70.0
-    assert np.ptp(node.vertices[:, 2]) == pytest.approx(before + (70.0 - 58.4) / 1000, abs=1e-4)
+    node = tab.view.gripper.nodes["finger_0_proximal"]
+    assert np.ptp(node.vertices, axis=0).max() == pytest.approx(before + (70.0 - 58.4) / 1000, abs=1e-4)
 
 
 def test_a_slider_moved_by_the_client_sends_the_new_mesh_at_once(app, client):
     tab = _tab(app)
     n0 = len(_vertex_updates(client, "/gripper/finger_1_proximal"))
+    before = np.ptp(_vertex_updates(client, "/gripper/finger_1_proximal")[-1], axis=0).max()
     client.set_value(SLIDER, 72.0)
     client.wait_for(lambda: len(_vertex_updates(client, "/gripper/finger_1_proximal")) > n0)
     v = _vertex_updates(client, "/gripper/finger_1_proximal")[-1]
-    assert np.ptp(v[:, 2]) * 1000 == pytest.approx(72.0, abs=0.1)
+    assert (np.ptp(v, axis=0).max() - before) * 1000 == pytest.approx(72.0 - 58.4, abs=0.1)
     assert tab.stats.draft_rebuilds >= 1
 
 
@@ -111,11 +114,15 @@ def test_a_refused_value_shows_a_notification_and_resets_the_slider(app, client)
 
 def test_the_preview_slider_turns_the_distal_links(app, client):
     tab = _tab(app)
+    open_wxyz = tab.view.gripper.nodes["finger_0_distal"].wxyz.copy()
     tab.preview.value = 1.0
     tab.worker.wait_idle()
     wxyz = tab.view.gripper.nodes["finger_0_distal"].wxyz
-    angle = 2 * np.degrees(np.arccos(min(1.0, abs(float(wxyz[0])))))
-    assert angle == pytest.approx(np.degrees(tab.session.closing().final_q_rad[0].sum()), abs=0.5)
+    closed = tab.session.preview_poses(1.0)["finger_0_distal"]
+    assert np.allclose(vtf.SO3(wxyz).as_matrix(), closed[:3, :3], atol=1e-5)
+    turned = vtf.SO3(open_wxyz).inverse() @ vtf.SO3(wxyz)
+    assert np.degrees(np.linalg.norm(turned.log())) == pytest.approx(
+        np.degrees(tab.session.closing().final_q_rad[0].sum()), abs=0.5)
 
 
 def test_the_stl_download_arrives_as_a_zip_of_watertight_parts(app, client):

@@ -165,11 +165,12 @@ def test_preview_poses_cover_every_instance(session):
         assert T.shape == (4, 4) and np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3))
 
 
-def test_parts_are_cached_per_design_and_resolution(session):
+def test_a_one_slider_change_rebuilds_only_the_parts_that_field_touches(session):
     a = session.parts("draft")
-    assert session.parts("draft") is a
-    session.set_field("proximal_length_mm", 60.0)
-    assert session.parts("draft") is not a
+    session.set_field("distal_length_mm", 30.0)
+    b = session.parts("draft")
+    assert b["distal"] is not a["distal"]
+    assert b["palm"] is a["palm"] and b["proximal"] is a["proximal"]
     with pytest.raises(StudioError, match="draft, print"):
         session.parts("fine")
 

@@ -49,8 +49,8 @@ def main() -> None:
                 while got is None and time.perf_counter() < deadline:
                     with client._lock:
                         for m, t in zip(client.messages[seen:], client.arrivals[seen:], strict=True):
-                            if m["type"] == "SceneNodeUpdateMessage" and m["name"] == NODE \
-                                    and "vertices" in m["updates"]:
+                            if m.get("name") == NODE and (m["type"] == "MeshMessage" or (
+                                    m["type"] == "SceneNodeUpdateMessage" and "vertices" in m["updates"])):
                                 got = t
                                 break
                     time.sleep(0.0005)
@@ -60,6 +60,8 @@ def main() -> None:
             tab.worker.wait_idle()
             server = np.array([b - a for a, b in tab.stats.latencies[-args.events:]]) * 1000
             rt = np.array(round_trip) * 1000
+            if not len(server) or not len(rt):
+                raise SystemExit("no mesh update was seen: the studio did not rebuild")
             print(f"slider events: {args.events}, every {args.interval * 1000:.0f} ms, draft resolution")
             print(f"server-side event -> mesh update sent: p50 {np.percentile(server, 50):.1f} ms, "
                   f"p95 {np.percentile(server, 95):.1f} ms, max {server.max():.1f} ms (n={len(server)})")
