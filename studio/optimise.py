@@ -59,6 +59,7 @@ import numpy as np
 from studio.design import FieldSpec, GripperDesign, design_to_text, optimisable_fields, write_atomic
 from studio.engine import InProcessRunner, Runner
 from studio.errors import JobCancelled, StudioError
+from studio.mechanism import FingerMechanism
 
 #: The paper's optimum (§IV) and pulley ratio, printed beside our results.
 PAPER_LENGTHS_MM: dict[str, float] = {"knuckle_length_mm": 34.2, "proximal_length_mm": 58.4,
@@ -227,6 +228,7 @@ class ObjectPool:
     reasons: Mapping[str, int]
     histories: tuple[tuple[np.ndarray, np.ndarray], ...]  # per grasp and finger (q (H, 2), free (H,))
     contact_q_rad: np.ndarray  # (m, 2) final angles of the fingers whose both links touch
+    contact_lag_mm: np.ndarray  # (m,) tendon travel between those fingers' first and second link contact
     seconds: float
 
     @property
@@ -258,6 +260,18 @@ def classify_contacts(links: set[tuple[int, str]]) -> list[str]:
     return out
 
 
+def contact_lag_mm(mech: FingerMechanism, q_history_rad: np.ndarray, free_mask: np.ndarray,
+                   q_final_rad: np.ndarray) -> float:
+    """Tendon travel [mm] from a finger's first link contact to its second (0 = both links together).
+
+    The first contact is taken at the last free-motion sample of the history (to its sampling);
+    the second at the final angles. Travel is the mechanism's actuator-side take-up.
+    """
+    free = np.flatnonzero(np.asarray(free_mask, dtype=bool))
+    q_first = q_history_rad[free[-1]] if len(free) else q_history_rad[0]
+    return float(max(mech.tendon_travel_mm(q_final_rad) - mech.tendon_travel_mm(q_first), 0.0))
+
+
 def plan_object(task: PoolTask) -> ObjectPool:
     """Plan one object's grasps for a candidate design (pure: the same task gives the same pool)."""
     from objects.library import get_object
@@ -275,18 +289,22 @@ def plan_object(task: PoolTask) -> ObjectPool:
             reasons[reason if reason.startswith("not force closure") else f"not force closure: {reason}"] += 1
     if len(grasps) < task.per_object:
         reasons[REASON_SHORTFALL] += task.per_object - len(grasps)
+    mech = FingerMechanism.from_design(design)
+    both_q, lags = [], []
+    for g in grasps:
+        for f in (0, 1):
+            if {(f, "proximal"), (f, "distal")} <= g.contact_links():
+                both_q.append(g.q_final_rad[f])
+                lags.append(contact_lag_mm(mech, g.q_history_rad[:, f, :], g.free_mask[:, f], g.q_final_rad[f]))
     histories: tuple[tuple[np.ndarray, np.ndarray], ...] = ()
-    contact_q = np.zeros((0, 2))
     if task.keep_histories:
         histories = tuple((g.q_history_rad[:, f, :], g.free_mask[:, f]) for g in grasps for f in (0, 1))
-        both = [g.q_final_rad[f] for g in grasps for f in (0, 1)
-                if {(f, "proximal"), (f, "distal")} <= g.contact_links()]
-        contact_q = np.array(both, dtype=float).reshape(-1, 2)
     return ObjectPool(
         object_name=task.object_name, num_requested=task.per_object,
         volumes=np.array([g.quality.volume for g in grasps], dtype=float),
         force_closure=np.array([g.quality.force_closure for g in grasps], dtype=bool),
-        contact_classes=dict(classes), reasons=dict(reasons), histories=histories, contact_q_rad=contact_q,
+        contact_classes=dict(classes), reasons=dict(reasons), histories=histories,
+        contact_q_rad=np.array(both_q, dtype=float).reshape(-1, 2), contact_lag_mm=np.array(lags, dtype=float),
         seconds=time.perf_counter() - t0,
     )
 
@@ -363,10 +381,13 @@ class GraspPoolObjective:
             q += pool_quality(r.volumes, r.force_closure)
             reasons.update(r.reasons)
             classes.update(r.contact_classes)
+        lags = np.concatenate([r.contact_lag_mm for r in ordered]) if ordered else np.zeros(0)
         return CandidateScore(
             quality=q, num_grasps=sum(r.num_grasps for r in ordered),
             num_force_closure=int(sum(int(r.force_closure.sum()) for r in ordered)),
-            reasons=dict(reasons), extra={"contact_classes": dict(classes)},
+            reasons=dict(reasons),
+            extra={"contact_classes": dict(classes),
+                   "mean_contact_lag_mm": float(lags.mean()) if len(lags) else math.nan},
         )
 
     def describe(self) -> dict[str, Any]:
@@ -694,6 +715,7 @@ class PoolAnalysis:
     num_grasps: int
     num_force_closure: int
     contact_classes: Mapping[str, int]
+    mean_contact_lag_mm: float
     reasons: Mapping[str, int]
     fit: PulleyRatioFit  # free motion: no contact, no joint at a stop
     fit_with_stops: PulleyRatioFit  # the contact masks only (keeps the preload onset and stop phases)
@@ -704,7 +726,8 @@ class PoolAnalysis:
     def to_dict(self) -> dict[str, Any]:
         return {
             "quality": self.quality, "num_grasps": self.num_grasps, "num_force_closure": self.num_force_closure,
-            "contact_classes": dict(self.contact_classes), "reasons": dict(self.reasons),
+            "contact_classes": dict(self.contact_classes), "mean_contact_lag_mm": self.mean_contact_lag_mm,
+            "reasons": dict(self.reasons),
             "regression": self.fit.to_dict(), "regression_with_stops": self.fit_with_stops.to_dict(),
             "contact_regression": self.contact_fit.to_dict(),
             "pulley_ratio_r1_over_r2": self.pulley_ratio,
@@ -716,8 +739,6 @@ class PoolAnalysis:
 def analyse_pool(design: GripperDesign, objects: Sequence[str] | str = "all", per_object: int = 42,
                  seed: int = 0, runner: Runner | None = None) -> PoolAnalysis:
     """Plan the design's pool once, with joint histories, and regress the pulley ratio over it."""
-    from studio.mechanism import FingerMechanism
-
     objective = GraspPoolObjective(objects, per_object=per_object, seed=seed)
     with _runner_or_local(runner) as run:
         pools = objective.pools(design, run, keep_histories=True)
@@ -725,6 +746,7 @@ def analyse_pool(design: GripperDesign, objects: Sequence[str] | str = "all", pe
     return PoolAnalysis(
         design=design, quality=score.quality, num_grasps=score.num_grasps,
         num_force_closure=score.num_force_closure, contact_classes=dict(score.extra["contact_classes"]),
+        mean_contact_lag_mm=score.extra["mean_contact_lag_mm"],
         reasons=dict(score.reasons), fit=fit_pulley_ratio(histories_of(pools), design.joint_limits_rad),
         fit_with_stops=fit_pulley_ratio(histories_of(pools)),
         contact_fit=fit_contact_ratio(np.concatenate([p.contact_q_rad for p in pools])),
@@ -764,6 +786,7 @@ class TuningCandidate:
     num_grasps: int
     contact_classes: Mapping[str, int]
     quality: float
+    mean_contact_lag_mm: float = math.nan  # see `contact_lag_mm`; over fingers touching with both links
     error: str | None = None
 
     @property
@@ -776,15 +799,18 @@ class TuningCandidate:
         return self.num_unbalanced / self.num_grasps if self.num_grasps else math.inf
 
     def rank_key(self) -> tuple[float, float, float]:
-        """Fewest unbalanced grasps (as a fraction of the pool), then most four-link grasps, then Q."""
+        """Fewest unbalanced grasps (as a fraction of the pool), then the links closest together in time
+        (smallest mean contact lag), then the highest Q."""
         if self.error is not None or not self.num_grasps:
-            return (math.inf, 0.0, 0.0)
-        return (self.unbalanced_ratio, -self.contact_classes.get("all_four", 0) / self.num_grasps, -self.quality)
+            return (math.inf, math.inf, 0.0)
+        lag = self.mean_contact_lag_mm if math.isfinite(self.mean_contact_lag_mm) else math.inf
+        return (self.unbalanced_ratio, lag, -self.quality)
 
     def to_dict(self) -> dict[str, Any]:
         return {**dict(self.values), "free_closing_ratio": self.free_closing_ratio, "num_grasps": self.num_grasps,
                 **{c: self.contact_classes.get(c, 0) for c in CONTACT_CLASSES},
-                "unbalanced_ratio": self.unbalanced_ratio, "quality": self.quality, "error": self.error}
+                "unbalanced_ratio": self.unbalanced_ratio, "mean_contact_lag_mm": self.mean_contact_lag_mm,
+                "quality": self.quality, "error": self.error}
 
 
 @dataclass(frozen=True, eq=False)
@@ -840,7 +866,6 @@ def tune_mechanism(
         JobCancelled: `cancel` returned True.
     """
     from studio.errors import DesignError
-    from studio.mechanism import FingerMechanism
 
     t0 = time.perf_counter()
     grid = dict(grid or DEFAULT_TUNING_GRID)
@@ -881,11 +906,12 @@ def tune_mechanism(
     candidates = []
     for i, (values, d, err) in enumerate(zip(combos, designs, errors, strict=True)):
         if d is None:
-            candidates.append(TuningCandidate(values, math.nan, 0, {}, 0.0, err))
+            candidates.append(TuningCandidate(values, math.nan, 0, {}, 0.0, error=err))
             continue
         score = objective.combine(d, per_design[i])
         candidates.append(TuningCandidate(values, FingerMechanism.from_design(d).free_closing_ratio(),
-                                          score.num_grasps, dict(score.extra["contact_classes"]), score.quality))
+                                          score.num_grasps, dict(score.extra["contact_classes"]), score.quality,
+                                          score.extra["mean_contact_lag_mm"]))
     best = min(candidates, key=lambda c: c.rank_key())
     baseline = candidates[combos.index(base_values)]
     return MechanismTuning(design, tuple(candidates), best, design.replace(**best.values), baseline,

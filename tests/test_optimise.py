@@ -355,3 +355,15 @@ def test_the_optimise_command_exits_2_with_one_line_on_bad_input(tmp_path: Path,
     assert code == 2
     err = capsys.readouterr().err
     assert needle in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_contact_lag_is_the_tendon_travel_between_the_two_link_contacts() -> None:
+    from studio.mechanism import FingerMechanism
+    from studio.optimise import contact_lag_mm
+
+    mech = FingerMechanism.from_design(GripperDesign())
+    q = np.array([[0.0, 0.0], [0.1, 0.13], [0.2, 0.27], [0.2, 0.5]])
+    free = np.array([True, True, True, False])
+    # movable pulley: travel (r1 q1 + r2 q2) / 2; after the proximal contact only the distal turns
+    assert contact_lag_mm(mech, q, free, q[-1]) == pytest.approx(6.0 * (0.5 - 0.27) / 2)
+    assert contact_lag_mm(mech, q, np.ones(4, bool), q[-1]) == 0.0

@@ -117,7 +117,8 @@ def _human(result: AnnealResult, analysis: PoolAnalysis, tuning: MechanismTuning
         f"{wide.num_samples} samples",
         f"  final angles of fingers touching with both links (the ratio those objects asked for): "
         f"{contact.ratio:.4f}, R² {contact.r_squared:.4f}, {contact.num_samples} fingers",
-        "  contact classes: " + ", ".join(f"{k} {v}" for k, v in analysis.contact_classes.items()),
+        "  contact classes: " + ", ".join(f"{k} {v}" for k, v in analysis.contact_classes.items())
+        + f"; mean tendon travel between a finger's two link contacts {analysis.mean_contact_lag_mm:.2f} mm",
     ]
     if tuning is not None:
         b, base = tuning.best, tuning.baseline
@@ -128,6 +129,8 @@ def _human(result: AnnealResult, analysis: PoolAnalysis, tuning: MechanismTuning
             f"  unbalanced grasps (only proximal or only distal links touch): {b.num_unbalanced} of {b.num_grasps} "
             f"({100 * b.unbalanced_ratio:.1f} %), against {base.num_unbalanced} of {base.num_grasps} "
             f"({100 * base.unbalanced_ratio:.1f} %) for the design's own pulleys and springs",
+            f"  mean tendon travel between a finger's two link contacts: {b.mean_contact_lag_mm:.2f} mm "
+            f"(design's own: {base.mean_contact_lag_mm:.2f} mm)",
         ]
     lines.append("files: " + ", ".join(str(p) for p in paths.values()))
     return "\n".join(lines)
