@@ -130,6 +130,8 @@ class Sweep:
 
     def points(self) -> list[dict[str, Any]]:
         """Every sweep point as {field: value} over the swept fields, in table order."""
+        if not self.axes:
+            return [{}]  # no swept field: the base design (with [set]) alone
         names = [a.name for a in self.axes]
         rows: Iterable[tuple[Any, ...]]
         if self.combine == "zip":

@@ -70,6 +70,13 @@ def test_random_samples_are_reproducible_in_bounds_on_the_step_and_differ_per_fi
     assert [p["knuckle_length_mm"] for p in other_seed.points()] != knuckle
 
 
+def test_a_sweep_without_fields_is_the_base_design_alone_in_either_mode() -> None:
+    for combine in ("grid", "zip"):
+        sweep = parse_sweep({"sweep": {"combine": combine}, "set": {"proximal_length_mm": 50.0}, **DERIVED_ONLY})
+        assert sweep.points() == [{}] and sweep.num_points() == 1
+        assert sweep.requested({})["proximal_length_mm"] == 50.0
+
+
 def test_random_samples_take_lo_and_hi() -> None:
     sweep = parse_sweep(sweep_of({"distal_length_mm": {"random": 50, "seed": 1, "lo": 30.0, "hi": 31.0}}))
     assert all(30.0 <= p["distal_length_mm"] <= 31.0 for p in sweep.points())
