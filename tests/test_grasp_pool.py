@@ -77,10 +77,18 @@ def test_loading_something_that_is_not_a_pool_names_the_file(tmp_path):
         GraspPool.load(tmp_path / "missing.npz")
 
 
-def test_free_motion_samples_are_the_masked_history(pool):
+def test_free_motion_samples_are_the_masked_history_and_follow_the_springs_ratio(pool):
+    every = pool.free_motion_q_rad(exclude_stops=False)
+    assert every.shape == (int(pool.free_mask.sum()), 2)
     q = pool.free_motion_q_rad()
-    assert q.shape == (int(pool.free_mask.sum()), 2)
-    assert np.all(q >= -1e-12)
+    limits = np.radians([90.0, 90.0])
+    assert 0 < len(q) <= len(every) and np.all(q < limits)
+    # movable pulley in free closing: dq2/dq1 = (r2 k1) / (r1 k2) once both joints have left their preloads
+    d = GripperDesign()
+    moving = q[(q[:, 0] > 1e-6) & (q[:, 1] > 1e-6)]
+    slope = np.polyfit(moving[:, 0], moving[:, 1], 1)[0]
+    assert slope == pytest.approx(d.distal_pulley_radius_mm * d.proximal_spring_nmm_per_rad
+                                  / (d.proximal_pulley_radius_mm * d.distal_spring_nmm_per_rad), rel=1e-3)
 
 
 def test_pool_quality_of_an_empty_pool_is_zero():

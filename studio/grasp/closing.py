@@ -31,14 +31,14 @@ from studio.mechanism import FingerMechanism, MotorModel
 from studio.planar import FingerGeometry
 
 #: Samples of the shared free closing path (phase A).
-NUM_PATH_SAMPLES = 40
+NUM_PATH_SAMPLES = 24
 #: Samples recorded for the held-proximal phase (phase B) of the joint history.
 NUM_PHASE_B_SAMPLES = 8
 #: Outline points that enter within this depth of the first one belong to the same contact patch.
 PATCH_TOL_MM = 0.5
 #: Held-proximal angles at which the reachable distal angle is tabulated.
 NUM_REACH_SAMPLES = 9
-_BISECTION_STEPS = 16
+_BISECTION_STEPS = 10
 _LINK_NAMES = ("proximal", "distal")
 
 END_FREE = "closed without touching (reached the stops or motor stall)"

@@ -152,11 +152,22 @@ class GraspPool:
             ))
         return rows
 
-    def free_motion_q_rad(self) -> np.ndarray:
-        """Joint angles (M, 2) (proximal, distal) of every free-motion sample of every finger."""
+    def free_motion_q_rad(self, *, exclude_stops: bool = True) -> np.ndarray:
+        """Joint angles (M, 2) (proximal, distal) of every free-motion sample of every finger.
+
+        Free motion is before any link of that finger touched the object. With `exclude_stops`,
+        samples where a joint already sits at its flexion stop (from the pool's design) are left
+        out too, since there the other joint moves alone and the pair says nothing about the
+        pulley ratio.
+        """
         q = self.q_history_rad.transpose(0, 2, 1, 3)  # (G, 2 fingers, H, 2 joints)
         mask = self.free_mask.transpose(0, 2, 1)
-        return q[mask]
+        samples = q[mask]
+        design = self.metadata.get("design")
+        if exclude_stops and design:
+            limits = np.radians([design["proximal_joint_limit_deg"], design["distal_joint_limit_deg"]])
+            samples = samples[np.all(samples < limits - 1e-9, axis=1)]
+        return samples
 
     def contact_link_counts(self) -> dict[str, int]:
         """How many grasps touch with 2, 3 or 4 links, and how many use all four."""

@@ -8,6 +8,7 @@ Timings on a shared VM vary by tens of percent from run to run: the median of th
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 
@@ -22,12 +23,20 @@ from studio.grasp.quality import evaluate_padded
 PAPER_POOL = 760
 
 
-def _timed(fn, repeats: int) -> tuple[float, object]:
-    times, out = [], None
+CPU_TIMES: list[tuple[str, float, float]] = []
+
+
+def _timed(fn, repeats: int, label: str = "") -> tuple[float, object]:
+    """Median wall time of `repeats` calls; the process CPU time is kept too (less sensitive to a
+    busy machine: other processes take wall time, not this process's CPU time)."""
+    times, cpu, out = [], [], None
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         out = fn()
         times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+    if label:
+        CPU_TIMES.append((label, statistics.median(times), statistics.median(cpu)))
     return statistics.median(times), out
 
 
@@ -38,6 +47,7 @@ def main() -> None:
     args = ap.parse_args()
     names = object_names()
     design = GripperDesign()
+    print(f"load average (1, 5, 15 min): {os.getloadavg()} on {os.cpu_count()} cores")
 
     t = time.perf_counter()
     pool = build_pool(design, names, args.per_object, seed=0)
@@ -45,20 +55,22 @@ def main() -> None:
     print(f"pool: {len(pool)} grasps on {len(names)} objects, contacts {pool.contact_link_counts()}")
     print(f"plan + quality, cold (slicing, closing model, object meshes): {cold:.2f} s")
 
-    warm, p2 = _timed(lambda: build_pool(design, names, args.per_object, seed=1), args.repeats)
+    warm, p2 = _timed(lambda: build_pool(design, names, args.per_object, seed=1), args.repeats, "plan+quality warm")
     print(f"plan + quality, same design, new seed: {warm:.2f} s for {len(p2)} grasps "
           f"= {len(p2) / warm:.0f} grasps/s")
 
     designs = [design.replace(knuckle_length_mm=30.0 + i, proximal_length_mm=50.0 + 3 * i,
                               distal_length_mm=30.0 + 2 * i) for i in range(args.repeats)]
-    times, counts = [], []
+    times, cpus, counts = [], [], []
     for d in designs:
         _model_cached.cache_clear()
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         p = build_pool(d, names, args.per_object, seed=0)
         times.append(time.perf_counter() - t)
+        cpus.append(time.process_time() - c)
         counts.append(len(p))
     new = statistics.median(times)
+    CPU_TIMES.append(("plan+quality new design", new, statistics.median(cpus)))
     print(f"plan + quality, new link lengths (the optimiser's case): {new:.2f} s per pool "
           f"({statistics.median(counts):.0f} grasps) -> 200 iterations ~ {200 * new / 60:.1f} min on one core")
 
@@ -72,15 +84,29 @@ def main() -> None:
                                            - get_object(pool.object_names[i]).center_of_mass_mm, axis=1).max())
                       for i in pool.object_index[idx]])
     mu = pool.friction_ratio[idx]
-    q_time, q = _timed(lambda: evaluate_padded(pts, nrm, cnt, mu, centres, radii), args.repeats)
+    q_time, q = _timed(lambda: evaluate_padded(pts, nrm, cnt, mu, centres, radii), args.repeats,
+                       f"quality of {PAPER_POOL}")
     assert np.allclose(q.volume, pool.volume[idx])
     print(f"quality alone, {PAPER_POOL}-grasp pool: {q_time:.3f} s = {PAPER_POOL / q_time:.0f} grasps/s "
           f"(target <= 1.0 s) {'OK' if q_time <= 1.0 else 'OVER TARGET'}")
+    # the same hulls with bare scipy (no rank checks, no reasons): the floor on this machine now
+    from scipy.spatial import ConvexHull
+
+    from studio.grasp.quality import contact_wrenches
+
+    full = np.flatnonzero(q.rank == 6)
+    sets = [contact_wrenches(pts[i, :cnt[i]], nrm[i, :cnt[i]], mu[i], centres[i], radii[i]) for i in full]
+    raw, _ = _timed(lambda: [ConvexHull(w, qhull_options="QJ").volume for w in sets], args.repeats, "bare qhull")
+    print(f"  bare qhull on its {len(sets)} full-rank wrench sets: {raw:.3f} s "
+          f"(overhead of rank checks, degenerate cases and reasons: {q_time - raw:+.3f} s)")
     for k in (2, 3, 4):
         sel = np.flatnonzero(cnt == k)
         if len(sel):
             tk, _ = _timed(lambda s=sel: evaluate_padded(pts[s], nrm[s], cnt[s], mu[s], centres[s], radii[s]), 1)
             print(f"  {k} contacts: {len(sel)} grasps, {1e3 * tk / len(sel):.2f} ms per grasp")
+    print("wall vs this process's CPU time (s):")
+    for label, wall, cpu in CPU_TIMES:
+        print(f"  {label:28s} wall {wall:6.3f}  cpu {cpu:6.3f}")
 
 
 if __name__ == "__main__":
