@@ -9,7 +9,6 @@ and poses are 4x4 `gripper_T_instance` transforms in mm, as in `cad/`; the serve
 from __future__ import annotations
 
 import io
-import math
 import os
 import re
 import zipfile
@@ -116,10 +115,11 @@ class DesignStore:
 
 @dataclass(frozen=True, eq=False)
 class Layout:
-    """Where the simulation would put the gripper and the object at the start of a trial (mm, world).
+    """Where the simulation puts the gripper and the object at the start of a trial (mm, world).
 
-    World z is up and the table is z = 0, as in `studio.sim`. The object mesh is in the frame of
-    the object as placed (a tall bottle is laid on its side), the frame the replay poses refer to.
+    From `studio.sim.layout.start_layout` (no physics, no jitter). World z is up and the table is
+    z = 0. The object mesh is in the frame of the object as placed (a tall bottle is laid on its
+    side for a top-down grasp), the frame the replay poses refer to.
     """
 
     world_T_gripper: np.ndarray
@@ -128,43 +128,10 @@ class Layout:
     world_T_object: np.ndarray | None
 
 
-def _translation(xyz: Any) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, 3] = xyz
+def _pose_mm(position_m: Any, wxyz: Any) -> np.ndarray:
+    T = trimesh.transformations.quaternion_matrix(wxyz)
+    T[:3, 3] = np.asarray(position_m, dtype=float) * 1000.0
     return T
-
-
-def _placed(obj: Any) -> Any:
-    """The object turned as a trial puts it on the table (a tall bottle lies on its side)."""
-    from studio.sim import trial as sim_trial  # pybullet only when a layout is asked for
-
-    return sim_trial.placed_object(obj)
-
-
-def _placement(design: GripperDesign, obj: Any | None, placed: Any | None) -> Layout:
-    """The start of `studio.sim.trial.Scene` without physics: its placement rule, no jitter."""
-    from studio.sim import trial as sim_trial
-
-    down = trimesh.transformations.quaternion_matrix(sim_trial.DOWN_WXYZ)
-    finger_mm = design.knuckle_length_mm + design.proximal_length_mm + design.distal_length_mm
-    table_mm = sim_trial.TABLE_CLEARANCE_M * 1000
-    if obj is None:
-        return Layout(_translation((0.0, 0.0, finger_mm + table_mm)) @ down, None, None, None)
-    assert placed is not None
-    b = np.asarray(placed.mesh.bounds)
-    ext = b[1] - b[0]
-    yaw = 0.0 if ext[0] <= ext[1] else math.pi / 2
-    centre = 0.5 * (b[0] + b[1])
-    rz = trimesh.transformations.rotation_matrix(yaw, (0.0, 0.0, 1.0))
-    off = rz[:3, :3] @ np.array([centre[0], centre[1], 0.0])
-    world_T_object = _translation((-off[0], -off[1], -b[0][2] + 0.2)) @ rz
-    width_x = float(ext[0] if yaw == 0.0 else ext[1])
-    gap_mm = design.palm_width_mm - design.link_thickness_mm
-    if width_x > gap_mm - 2 * sim_trial.FINGER_GAP_MARGIN_M * 1000:
-        palm_mm = float(ext[2]) + finger_mm + table_mm
-    else:
-        palm_mm = max(finger_mm + table_mm, float(ext[2]) + sim_trial.PALM_CLEARANCE_M * 1000)
-    return Layout(_translation((0.0, 0.0, palm_mm)) @ down, obj.name, placed.mesh, world_T_object)
 
 
 # ---------------------------------------------------------------- session
@@ -211,8 +178,9 @@ class Session:
         self.preview_fraction = 0.0
         self._object_name: str | None = DEFAULT_OBJECT
         self._uploaded: dict[str, Any] = {}
-        self._placed_cache: dict[str | None, Any] = {}
-        self._layout: OrderedDict[tuple[GripperDesign, str | None], Layout] = OrderedDict()
+        #: How the gripper meets the object in a trial: "top" (pointing down) or "side".
+        self.approach = "top"
+        self._layout: OrderedDict[tuple[GripperDesign, str | None, str], Layout] = OrderedDict()
 
     # ------------------------------------------------------------ design and history
 
@@ -428,18 +396,27 @@ class Session:
         self._object_name = name
         return self.current_object
 
+    @property
+    def last_layout(self) -> Layout | None:
+        """The most recently computed layout, perhaps of an earlier design (cheap, for slider drags)."""
+        return next(reversed(self._layout.values()), None)
+
     def layout(self) -> Layout:
-        """Gripper and object poses at the start of a trial, for the current design and object; cached."""
-        key = (self._design, self._object_name)
+        """Gripper and object poses at the start of a trial, for the current design and object; cached.
+
+        Placing the object (its collision model) takes a few hundred ms, so the server calls this
+        once a slider settles and shows `last_layout` while it moves.
+        """
+        from studio.sim.layout import start_layout
+
+        key = (self._design, self._object_name, self.approach)
         if key not in self._layout:
-            obj = self.current_object
-            placed = None
-            if obj is not None:
-                if self._placed_cache.get(self._object_name) is None:
-                    self._placed_cache[self._object_name] = _placed(obj)
-                placed = self._placed_cache[self._object_name]
-            self._layout[key] = _placement(self._design, obj, placed)
-            _trim(self._layout, 8)
+            start = start_layout(self._design, self.current_object, approach=self.approach)
+            mesh = None if start.placed is None else start.placed.mesh
+            self._layout[key] = Layout(
+                _pose_mm(start.palm_position_m, start.palm_wxyz), self._object_name, mesh,
+                None if mesh is None else _pose_mm(start.object_position_m, start.object_wxyz))
+            _trim(self._layout, 16)
         return self._layout[key]
 
     # ------------------------------------------------------------ readouts

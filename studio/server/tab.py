@@ -169,7 +169,8 @@ class StudioTab:
     def _rebuild(self, resolution: str) -> None:
         parts = self.session.parts(resolution)
         poses = self.session.preview_poses(self.preview.value)
-        layout = self.session.layout()
+        layout = self.session.last_layout if resolution == "draft" else None
+        layout = layout or self.session.layout()
         with self.client.atomic():
             self.view.gripper.set_meshes(parts, self.session.instances)
             self.view.gripper.set_poses(poses)
