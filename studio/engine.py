@@ -20,6 +20,7 @@ import multiprocessing
 import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol, TypeVar
 
 from studio.errors import StudioError
@@ -155,10 +156,21 @@ class ProcessPoolRunner(_RunnerBase):
                 finished, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in sorted(finished, key=pending.__getitem__):
                     index = pending.pop(fut)
-                    yield index, fut.result()
+                    try:
+                        value = fut.result()
+                    except BrokenProcessPool as exc:
+                        self._discard_pool()
+                        raise EngineError(f"a worker process died while evaluating item {index} ({exc}); "
+                                          "the pool will be restarted on the next job") from None
+                    yield index, value
         finally:
             for fut in pending:
                 fut.cancel()
+
+    def _discard_pool(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
 
     def close(self) -> None:
         if self._pool is not None:

@@ -26,6 +26,12 @@ def slow_square_with_pid(x: int) -> tuple[int, int]:
     return x * x, os.getpid()
 
 
+def die_on_three(x: int) -> int:
+    if x == 3:
+        os._exit(13)  # a crash in native code looks like this to the parent
+    return x
+
+
 def fail_on_three(x: int) -> int:
     if x == 3:
         raise ValueError("three is not allowed")
@@ -60,6 +66,13 @@ def test_process_pool_never_forks() -> None:
 def test_a_worker_exception_reaches_the_caller() -> None:
     with ProcessPoolRunner(2) as runner, pytest.raises(ValueError, match="three"):
         runner.map(fail_on_three, range(6))
+
+
+def test_a_dead_worker_is_a_clear_error_and_the_pool_recovers() -> None:
+    with ProcessPoolRunner(2) as runner:
+        with pytest.raises(EngineError, match="worker process died"):
+            runner.map(die_on_three, range(6))
+        assert runner.map(die_on_three, [1, 2]) == [1, 2]
 
 
 def test_progress_callback_can_cancel_a_pool_job() -> None:
