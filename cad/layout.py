@@ -225,13 +225,29 @@ DRIVE_FIELDS: tuple[str, ...] = JOINT_FIELDS + (
 )
 
 
-def drive(d: GripperDesign) -> Drive:
-    lay = joint_layout(d)
+@dataclass(frozen=True)
+class CarriageSpec:
+    """The carriage's own geometry (mm): its bearing and block, independent of where it runs."""
+
+    bearing: tuple[str, float, float, float]
+    size: tuple[float, float]  # x, y
+    below: float  # block extends this far below the bearing axle
+    above: float
+    x: float  # bearing centre x in the finger frame
+
+
+CARRIAGE_FIELDS: tuple[str, ...] = (
+    "link_thickness_mm", "link_width_mm", "min_wall_mm", "print_clearance_mm", "tendon_diameter_mm",
+    "proximal_pulley_radius_mm", "pin_diameter_mm", "coupled_pass_radius_mm",
+)
+
+
+def carriage_spec(d: GripperDesign) -> CarriageSpec:
+    """Pick the largest-fitting standard bearing nearest the branch spacing and size the sled around it."""
     T, W, c, w, td = d.link_thickness_mm, d.link_width_mm, d.print_clearance_mm, d.min_wall_mm, d.tendon_diameter_mm
-    r1, r2 = d.proximal_pulley_radius_mm, d.distal_pulley_radius_mm
+    r1 = d.proximal_pulley_radius_mm
     r_pass = pass_radius_mm(d)
-    channel_w = T - 2 * w
-    od_max = channel_w - 2 * td - 4 * c
+    od_max = (T - 2 * w) - 2 * td - 4 * c
     width_max = W - 4 * w - 6 * c
     fitting = [b for b in BEARINGS if b[2] <= od_max and b[3] <= width_max]
     target = r1 - r_pass
@@ -240,10 +256,19 @@ def drive(d: GripperDesign) -> Drive:
     cx = max(od + 2 * td + 2 * c, bore + 2 * w + 1.0)
     cy = bw + 2 * c + 2 * max(w, 1.0)
     half_room = T / 2 - w - cx / 2 - c
-    carriage_x = max(-half_room, min(0.5 * (r1 + r_pass), half_room)) if half_room > 0 else 0.0
-    fork_bottom = d.knuckle_length_mm - lay.slot_depth
+    x = max(-half_room, min(0.5 * (r1 + r_pass), half_room)) if half_room > 0 else 0.0
     below = od / 2 + c + max(3.0, 3 * td) + td
-    above = bore / 2 + w
+    return CarriageSpec(bearing, (cx, cy), below, bore / 2 + w, x)
+
+
+def drive(d: GripperDesign) -> Drive:
+    lay = joint_layout(d)
+    c, td = d.print_clearance_mm, d.tendon_diameter_mm
+    r1, r2 = d.proximal_pulley_radius_mm, d.distal_pulley_radius_mm
+    cs = carriage_spec(d)
+    bearing, (cx, cy), below, above, carriage_x = cs.bearing, cs.size, cs.below, cs.above, cs.x
+    od = bearing[2]
+    fork_bottom = d.knuckle_length_mm - lay.slot_depth
     bearing_z = fork_bottom - 1.5 - od / 2 - td
     q1, q2 = math.radians(d.proximal_joint_limit_deg), math.radians(d.distal_joint_limit_deg)
     travel = 0.5 * (r1 * q1 + r2 * q2)
@@ -253,11 +278,11 @@ def drive(d: GripperDesign) -> Drive:
     rs = d.spool_radius_mm
     flange_r = rs + max(1.5, 2 * td)
     spool_w = max(6.0, 5 * td)
-    flange_t = max(1.2, w)
+    flange_t = max(1.2, d.min_wall_mm)
     zs_channel = z_bot - 2.0 - flange_r - 1.0
-    zs_insert = -(INSERT_DEPTH_MM + w + MOTOR_DIAMETER_MM / 2 + c + 0.5)
+    zs_insert = -(INSERT_DEPTH_MM + d.min_wall_mm + MOTOR_DIAMETER_MM / 2 + c + 0.5)
     zs = min(zs_channel, zs_insert)
-    shaft_wall = max(2.0, 2 * w)
+    shaft_wall = max(2.0, 2 * d.min_wall_mm)
     motor_y0 = spool_w / 2 + flange_t + 1.0 + shaft_wall
     return Drive(
         bearing=bearing, carriage_x=carriage_x, bearing_z_open=bearing_z, travel_mm=travel,

@@ -68,7 +68,7 @@ PART_FIELDS: dict[str, tuple[str, ...]] = {
     "distal": tuple(dict.fromkeys(
         geo.JOINT_FIELDS + geo.SPRING_FIELDS["distal"]
         + ("distal_length_mm", "distal_pulley_radius_mm", "distal_joint_limit_deg"))),
-    "carriage": geo.DRIVE_FIELDS,
+    "carriage": geo.CARRIAGE_FIELDS,
     "spool": ("spool_radius_mm", "motor_shaft_diameter_mm", "tendon_diameter_mm", "print_clearance_mm",
               "min_wall_mm"),
     "palm": geo.PALM_FIELDS,
@@ -270,7 +270,7 @@ def link_T_print(design: GripperDesign, name: str) -> np.ndarray:
     if name in ("proximal", "distal"):
         return _link_frame_to_print(design.link_thickness_mm)
     if name == "carriage":
-        return translation(0.0, 0.0, -geo.drive(design).carriage_below)
+        return translation(0.0, 0.0, -geo.carriage_spec(design).below)
     if name == "spool":
         _, sw, ft = spool_size(design)
         return rot_x(-math.pi / 2) @ translation(0.0, 0.0, -(2 * ft + sw) / 2)
@@ -358,11 +358,11 @@ def _with_groove_y(j: geo.JointLayout, y: float) -> geo.JointLayout:
 def build_carriage(d: GripperDesign, resolution: str = "draft") -> Part:
     """Movable-pulley carriage (sled): bearing slot and axle bore, motor-tendon anchor hole and knot pocket."""
     res = check_resolution(resolution)
-    dr = geo.drive(d)
+    cs = geo.carriage_spec(d)
     c, td = d.print_clearance_mm, d.tendon_diameter_mm
-    _, bore, od, bw = dr.bearing
-    cx, cy = dr.carriage_size
-    lo, hi = -dr.carriage_below, dr.carriage_above
+    _, bore, od, bw = cs.bearing
+    cx, cy = cs.size
+    lo, hi = -cs.below, cs.above
     solid = extrude_xy(chamfer_rect(-cx / 2, -cy / 2, cx / 2, cy / 2, min(0.8, 0.2 * cx)), lo, hi)
     cut = [
         box(-cx / 2 - 1.0, -bw / 2 - c, -od / 2 - c, cx / 2 + 1.0, bw / 2 + c, hi + 1.0),
@@ -371,7 +371,7 @@ def build_carriage(d: GripperDesign, resolution: str = "draft") -> Part:
         # the cross anchor is 0.15 mm wider than the vertical hole it crosses: equal radii would be tangent
         _cylinder_x(0.0, lo + 1.0 + td, td / 2 + c + 0.15, -cx / 2 - 1.0, cx / 2 + 1.0, res),
     ]
-    dims = {"bearing": dr.bearing[0], "axle_bore_r": bore / 2, "bearing_od": od, "bearing_width": bw}
+    dims = {"bearing": cs.bearing[0], "axle_bore_r": bore / 2, "bearing_od": od, "bearing_width": bw}
     return _finish("carriage", subtract(solid, cut), link_T_print(d, "carriage"), res, dims)
 
 

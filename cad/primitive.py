@@ -20,7 +20,7 @@ from studio.errors import GeometryError
 RESOLUTIONS: tuple[str, ...] = ("draft", "print")
 
 #: (target chord length [mm], min segments, max segments) of a full circle per resolution.
-_SEGMENTS: dict[str, tuple[float, int, int]] = {"draft": (2.2, 10, 32), "print": (0.35, 24, 160)}
+_SEGMENTS: dict[str, tuple[float, int, int]] = {"draft": (3.0, 8, 24), "print": (0.35, 24, 160)}
 
 
 def check_resolution(resolution: str) -> str:

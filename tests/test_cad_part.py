@@ -73,12 +73,12 @@ def test_default_design_parts_match_the_golden_numbers(parts):
         assert got["extents_mm"] == pytest.approx(want["extents_mm"], abs=1e-3), name
 
 
-def test_print_resolution_parts_agree_with_draft_within_two_percent(parts, design):
+def test_print_resolution_parts_agree_with_draft_within_three_percent(parts, design):
     fine = build_parts(design, "print")
     for name in PART_NAMES:
         assert fine[name].mesh.is_watertight
         assert fine[name].genus == parts[name].genus
-        assert fine[name].volume_mm3 == pytest.approx(parts[name].volume_mm3, rel=0.02)
+        assert fine[name].volume_mm3 == pytest.approx(parts[name].volume_mm3, rel=0.03)
         assert len(fine[name].mesh.faces) > len(parts[name].mesh.faces)
 
 
