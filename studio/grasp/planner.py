@@ -136,8 +136,7 @@ def fitting_slices(design: GripperDesign, mesh: trimesh.Trimesh) -> list[Slice]:
     room = aperture_mm(design) - 2 * FIT_CLEARANCE_MM
     half_w = design.link_width_mm / 2
     for s in slice_mesh(mesh, design.link_width_mm):
-        proj = (mesh.vertices - mesh.center_mass) @ s.normal
-        if s.offset_mm - half_w < proj.min() or s.offset_mm + half_w > proj.max():
+        if s.offset_mm - half_w < s.extent_mm[0] or s.offset_mm + half_w > s.extent_mm[1]:
             continue
         if s.min_width_mm < room:
             out.append(s)

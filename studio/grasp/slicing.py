@@ -44,6 +44,7 @@ class Slice:
     normals: np.ndarray  # (P, 2) inward unit normals at those points
     depth_mm: np.ndarray  # (P,) out-of-plane offset (along `normal`) of the section each point lies on
     slab_width_mm: float
+    extent_mm: tuple[float, float]  # the object's extent along `normal`, from the centre of mass
     hull_mm: np.ndarray  # (H, 2) convex hull of the outline, for width tests
 
     def width_mm(self, direction: np.ndarray) -> np.ndarray:
@@ -105,7 +106,8 @@ def _polygons(path) -> list[Polygon]:
 
 
 def _make_slice(axis_index: int, normal: np.ndarray, offset: float, to_3d: np.ndarray,
-                layers: list[tuple[float, list[Polygon]]], slab_width: float) -> Slice | None:
+                layers: list[tuple[float, list[Polygon]]], slab_width: float,
+                extent: tuple[float, float]) -> Slice | None:
     polys = [p for _, ps in layers for p in ps]
     if not polys:
         return None
@@ -128,7 +130,7 @@ def _make_slice(axis_index: int, normal: np.ndarray, offset: float, to_3d: np.nd
     geom = parts[0] if len(parts) == 1 else MultiPolygon(parts)
     hull = np.asarray(shapely.convex_hull(geom).exterior.coords, dtype=float)
     return Slice(axis_index, normal, float(offset), to_3d, geom, pts, np.concatenate(rings_n), depth,
-                 float(slab_width), hull)
+                 float(slab_width), extent, hull)
 
 
 def section_offsets(mesh: trimesh.Trimesh, normal: np.ndarray, spacing_mm: float) -> np.ndarray:
@@ -158,11 +160,13 @@ def _slices_cached(key: _MeshKey, slab_width_mm: float, spacing_mm: float) -> tu
         heights = (offsets[:, None] + layers_at[None, :]).ravel()
         paths = mesh.section_multiplane(plane_origin=mesh.center_mass, plane_normal=normal, heights=heights)
         to_3d = _plane_transform(mesh, normal)
+        proj = (mesh.vertices - mesh.center_mass) @ normal
+        extent = (float(proj.min()), float(proj.max()))
         for k, off in enumerate(offsets):
             layers = [(float(d), _polygons(paths[k * len(layers_at) + j])) for j, d in enumerate(layers_at)]
             t = to_3d.copy()
             t[:3, 3] = to_3d[:3, 3] + off * normal
-            s = _make_slice(i, normal, off, t, layers, slab_width_mm)
+            s = _make_slice(i, normal, off, t, layers, slab_width_mm, extent)
             if s is not None:
                 out.append(s)
     return tuple(out)
