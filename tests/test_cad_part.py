@@ -222,3 +222,21 @@ def test_unknown_part_and_resolution_are_refused_with_the_allowed_values(design)
         build_part(design, "thumb")
     with pytest.raises(GeometryError, match="draft, print"):
         build_parts(design, "ultra")
+
+
+def test_hall_magnet_pocket_sits_on_the_joint_axis_facing_a_pcb_slot_behind_one_minimum_wall():
+    design = GripperDesign(magnet_diameter_mm=5.0, magnet_thickness_mm=2.5)
+    j = geo.joint_layout(design)
+    tongue = build_part(design, "proximal", "print").link_mesh()
+    loops = _section_loops(tongue, (0, j.tongue_y1 - 0.5 * j.magnet_depth, 0), (0, 1, 0))
+    pocket = [np.hypot(lp[:, 0], lp[:, 2]) for lp in loops if np.hypot(lp[:, 0], lp[:, 2]).max() < 4.0]
+    assert len(pocket) == 1
+    assert pocket[0].max() == pytest.approx(2.5 + design.print_clearance_mm / 2, abs=1e-3)
+    # on the axis, from outside the knuckle's sensor cheek: PCB slot floor, then the wall, then the fork gap
+    knuckle = build_part(design, "knuckle", "print").link_mesh()
+    z = design.knuckle_length_mm
+    hits, _, _ = knuckle.ray.intersects_location(np.array([[0.0, 100.0, z + 0.3]]), np.array([[0.0, -1.0, 0.0]]))
+    ys = np.sort(hits[:, 1])[::-1]
+    assert ys[0] == pytest.approx(j.width / 2 - j.pcb_depth, abs=1e-4)  # slot floor
+    assert ys[0] - ys[1] == pytest.approx(design.min_wall_mm, abs=1e-4)  # wall facing the magnet
+    assert ys[1] == pytest.approx(j.gap_y1, abs=1e-4)
