@@ -124,3 +124,21 @@ def export_all(design: GripperDesign, out_dir: str | Path, formats: Iterable[str
     if "zip" in fmts:
         pending.append((out / "gripper_bundle.zip", export_zip_bytes(design, resolution), "zip", None))
     return [WrittenFile(write_atomic(path, data), kind, len(data), part) for path, data, kind, part in pending]
+
+
+def write_stl(design: GripperDesign, part: str, path: str | Path, resolution: str = "print") -> WrittenFile:
+    """One part's binary STL, written atomically."""
+    data = export_stl_bytes(design, part, resolution)
+    return WrittenFile(write_atomic(path, data), "stl", len(data), part)
+
+
+def write_3mf(design: GripperDesign, path: str | Path, resolution: str = "print") -> WrittenFile:
+    """The 3MF plate, written atomically."""
+    data = export_3mf_bytes(design, resolution)
+    return WrittenFile(write_atomic(path, data), "3mf", len(data))
+
+
+def write_zip(design: GripperDesign, path: str | Path, resolution: str = "print") -> WrittenFile:
+    """The zip bundle, written atomically."""
+    data = export_zip_bytes(design, resolution)
+    return WrittenFile(write_atomic(path, data), "zip", len(data))
