@@ -93,6 +93,17 @@ def test_an_upright_cylinder_is_sliced_horizontally_into_circles():
         assert s.min_width_mm == pytest.approx(2 * RADIUS, abs=0.5)
 
 
+@pytest.mark.parametrize("mesh", [upright_cylinder(), trimesh.creation.icosphere(3, 35.0),
+                                  trimesh.creation.box(extents=[40.0, 70.0, 110.0])])
+def test_slab_outline_points_lifted_to_3d_lie_on_the_mesh_surface(mesh):
+    for s in slice_mesh(mesh, 20.0):
+        p = s.points_mm[::4]
+        local = np.stack([p[:, 0], p[:, 1], np.zeros(len(p)), np.ones(len(p))])
+        lifted = (s.to_3d @ local)[:3].T + s.depth_mm[::4, None] * s.normal
+        _, dist, _ = trimesh.proximity.closest_point(mesh, lifted)
+        assert dist.max() < 1e-6
+
+
 def test_the_slab_outline_is_the_widest_section_within_the_finger_width():
     cone = trimesh.creation.cone(radius=40.0, height=80.0, sections=96)
     plain = {round(s.offset_mm, 3): s for s in slice_mesh(cone) if abs(s.normal[2]) > 0.999}

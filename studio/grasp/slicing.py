@@ -99,10 +99,22 @@ def principal_axes(mesh: trimesh.Trimesh, tie_ratio: float = 0.03) -> np.ndarray
     return axes
 
 
-def _polygons(path) -> list[Polygon]:
-    if path is None:
+def _polygons(segments: np.ndarray) -> list[Polygon]:
+    """Filled polygons bounded by a cross-section's segments (S, 2, 2) in slice coordinates.
+
+    A region inside another (a cup's cavity, a handle's loop) is filled too: the fingers close
+    from outside, so only the outer boundary matters. Endpoints are rounded to 1 nm so that the
+    segments of neighbouring faces meet exactly.
+    """
+    if len(segments) == 0:
         return []
-    return [p for p in path.polygons_full if p is not None and p.is_valid and p.area > 1.0]
+    lines = shapely.linestrings(np.round(np.asarray(segments, dtype=float), 6))
+    faces = shapely.get_parts(shapely.polygonize(lines))
+    faces = [f for f in faces if f.is_valid and f.area > 1e-9]
+    if not faces:
+        return []
+    union = shapely.union_all(faces)
+    return [g for g in getattr(union, "geoms", [union]) if isinstance(g, Polygon) and g.area > 1.0]
 
 
 def _make_slice(axis_index: int, normal: np.ndarray, offset: float, to_3d: np.ndarray,
@@ -158,12 +170,12 @@ def _slices_cached(key: _MeshKey, slab_width_mm: float, spacing_mm: float) -> tu
     for i, normal in enumerate(principal_axes(mesh)):
         offsets = section_offsets(mesh, normal, spacing_mm)
         heights = (offsets[:, None] + layers_at[None, :]).ravel()
-        paths = mesh.section_multiplane(plane_origin=mesh.center_mass, plane_normal=normal, heights=heights)
+        sections, _, _ = trimesh.intersections.mesh_multiplane(mesh, mesh.center_mass, normal, heights)
         to_3d = _plane_transform(mesh, normal)
         proj = (mesh.vertices - mesh.center_mass) @ normal
         extent = (float(proj.min()), float(proj.max()))
         for k, off in enumerate(offsets):
-            layers = [(float(d), _polygons(paths[k * len(layers_at) + j])) for j, d in enumerate(layers_at)]
+            layers = [(float(d), _polygons(sections[k * len(layers_at) + j])) for j, d in enumerate(layers_at)]
             t = to_3d.copy()
             t[:3, 3] = to_3d[:3, 3] + off * normal
             s = _make_slice(i, normal, off, t, layers, slab_width_mm, extent)
@@ -174,7 +186,7 @@ def _slices_cached(key: _MeshKey, slab_width_mm: float, spacing_mm: float) -> tu
 
 def _plane_transform(mesh: trimesh.Trimesh, normal: np.ndarray) -> np.ndarray:
     """Slice coordinates -> object frame for the plane through the centre of mass (the transform
-    trimesh's `section_multiplane` uses, shifted by each height along the normal)."""
+    trimesh's `mesh_multiplane` uses, shifted by each height along the normal)."""
     return np.linalg.inv(trimesh.geometry.plane_transform(origin=mesh.center_mass, normal=normal))
 
 
