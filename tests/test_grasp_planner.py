@@ -221,3 +221,17 @@ def test_bad_planner_arguments_raise_grasp_errors():
     open_mesh.update_faces(np.arange(len(open_mesh.faces) - 4))
     with pytest.raises(GraspError, match="watertight"):
         plan_grasps(GripperDesign(), open_mesh, num_grasps=1)
+
+
+@pytest.mark.parametrize("mesh", [trimesh.creation.icosphere(3, 33.0),
+                                  trimesh.creation.box(extents=[50.0, 60.0, 45.0])])
+def test_planned_contacts_sit_on_the_surface_with_normals_pointing_into_the_object(mesh):
+    mesh = mesh.copy()
+    mesh.apply_translation([0.0, 0.0, -mesh.bounds[0, 2]])  # resting on the table
+    grasps = plan_grasps(GripperDesign(), mesh, num_grasps=15, seed=2)
+    assert len(grasps) == 15
+    p = np.concatenate([g.contact_points_mm for g in grasps])
+    n = np.concatenate([g.contact_normals for g in grasps])
+    _, dist, _ = trimesh.proximity.closest_point(mesh, p)
+    assert dist.max() < 0.5  # the contact patch's centre on a curved outline is a chord away
+    assert mesh.contains(p + 2.0 * n).all() and not mesh.contains(p - 2.0 * n).any()

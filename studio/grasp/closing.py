@@ -123,7 +123,8 @@ class BatchClosing:
     q_final_rad: np.ndarray  # (C, 2 fingers, 2 joints)
     contact_mask: np.ndarray  # (C, 2 fingers, 2 links) bool
     contact_point_mm: np.ndarray  # (C, 2, 2, 2) in the gripper's x-z plane
-    contact_normal: np.ndarray  # (C, 2, 2, 2) inward outline normal: force direction on the object
+    contact_normal: np.ndarray  # (C, 2, 2, 2) force direction on the object: the link face's normal, or
+    # the outline's inward normal where the link's end touches
     contact_along_mm: np.ndarray  # (C, 2, 2) distance of the contact from the link's joint
     contact_q_rad: np.ndarray  # (C, 2, 2, 2) joint angles when that link touched
     end_code: np.ndarray  # (C, 2) index into END_REASONS
@@ -296,6 +297,15 @@ def _close_finger0(m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.nd
     qb = np.stack([q_event[:, 0], q2_b], axis=1)
     cq[:, 1] = np.where(b_hit[:, None], qb, cq[:, 1])
     q_final = np.where(prox_first[:, None], qb, q_final)
+
+    # A contact on a link's flat inner face pushes along that face's normal, whatever the object's
+    # shape there (an object's corner against the face has no normal of its own); only at the
+    # link's ends, where its corner meets the object, does the outline's normal set the direction.
+    lengths = np.array([L1, L2])
+    phi_c = np.stack([cq[:, 0, 0], cq[:, 1, 0] + cq[:, 1, 1]], axis=1)  # link angles at contact
+    face_n = np.stack([np.cos(phi_c), -np.sin(phi_c)], axis=-1)
+    on_face = (calong > PATCH_TOL_MM) & (calong < lengths[None, :] - PATCH_TOL_MM)
+    cnormal = np.where((mask & on_face)[..., None], face_n, cnormal)
 
     end = np.where(prox_first, np.where(b_hit, 1, 3), np.where(dist_first, 2, 0))
 
