@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from objects.library import get_object, object_names
 from studio.design import MECHANISMS, GripperDesign
 from studio.errors import GraspError
 from studio.grasp.closing import ClosingModel, close_outlines, link_rectangles
@@ -235,3 +236,22 @@ def test_planned_contacts_sit_on_the_surface_with_normals_pointing_into_the_obje
     _, dist, _ = trimesh.proximity.closest_point(mesh, p)
     assert dist.max() < 0.5  # the contact patch's centre on a curved outline is a chord away
     assert mesh.contains(p + 2.0 * n).all() and not mesh.contains(p - 2.0 * n).any()
+
+
+@pytest.mark.parametrize("name", object_names())
+def test_every_library_object_gets_only_feasible_grasps(name):
+    obj = get_object(name)
+    design = GripperDesign()
+    grasps = plan_grasps(design, obj, num_grasps=6, seed=0)
+    model = ClosingModel.from_design(design)
+    for g in grasps:
+        assert set(g.contact_finger.tolist()) == {0, 1}  # both fingers hold it
+        _, dist, _ = trimesh.proximity.closest_point(obj.mesh, g.contact_points_mm)
+        assert dist.max() < 1.0
+        corners = link_rectangles(model, g.q_history_rad).reshape(-1, 2)
+        local = np.stack([corners[:, 0], np.zeros(len(corners)), corners[:, 1], np.ones(len(corners))])
+        assert (g.object_T_gripper @ local)[2].min() >= -design.link_width_mm / 2 - 1e-6
+        assert g.quality.volume >= 0.0 and (g.quality.epsilon > 0) == g.quality.force_closure
+    narrowest = min(s.min_width_mm for s in slice_mesh(obj.mesh, design.link_width_mm))
+    if narrowest >= aperture_mm(design) - 2.0:
+        assert grasps == []  # nothing fits between the open fingers
