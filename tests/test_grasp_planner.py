@@ -249,8 +249,9 @@ def test_every_library_object_gets_only_feasible_grasps(name):
         _, dist, _ = trimesh.proximity.closest_point(obj.mesh, g.contact_points_mm)
         assert dist.max() < 1.0
         corners = link_rectangles(model, g.q_history_rad).reshape(-1, 2)
-        local = np.stack([corners[:, 0], np.zeros(len(corners)), corners[:, 1], np.ones(len(corners))])
-        assert (g.object_T_gripper @ local)[2].min() >= -design.link_width_mm / 2 - 1e-6
+        for y in (-design.link_width_mm / 2, design.link_width_mm / 2):
+            local = np.stack([corners[:, 0], np.full(len(corners), y), corners[:, 1], np.ones(len(corners))])
+            assert (g.object_T_gripper @ local)[2].min() >= -1e-6  # the fingers stay above the table
         assert g.quality.volume >= 0.0 and (g.quality.epsilon > 0) == g.quality.force_closure
     narrowest = min(s.min_width_mm for s in slice_mesh(obj.mesh, design.link_width_mm))
     if narrowest >= aperture_mm(design) - 2.0:
