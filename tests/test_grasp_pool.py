@@ -91,6 +91,11 @@ def test_free_motion_samples_are_the_masked_history_and_follow_the_springs_ratio
                                   / (d.proximal_pulley_radius_mm * d.distal_spring_nmm_per_rad), rel=1e-3)
 
 
+def test_a_pool_refuses_two_objects_with_the_same_name():
+    with pytest.raises(GraspError, match="unique"):
+        build_pool(GripperDesign(), [cylinder("can", 30.0, 80.0), cylinder("can", 25.0, 60.0)], per_object=1)
+
+
 def test_pool_quality_of_an_empty_pool_is_zero():
     empty = GraspPool.from_grasps([], ["nothing"])
     assert len(empty) == 0 and empty.total_quality() == 0.0

@@ -216,6 +216,11 @@ def build_pool(design: GripperDesign, objects: Sequence[Any], per_object: int = 
         mechanism: override the design's mechanism.
     """
     targets = [_resolve(o) for o in objects]
+    seen = [object_name(t) for t in targets]
+    repeated = sorted({n for n in seen if seen.count(n) > 1})
+    if repeated:
+        raise GraspError(f"object names must be unique in a pool; repeated: {', '.join(repeated)} "
+                         "(name bare meshes through mesh.metadata['name'])")
     grasps: list[Grasp] = []
     names: list[str] = []
     for i, obj in enumerate(targets):
