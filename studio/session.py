@@ -43,6 +43,9 @@ DESIGNS_DIR_ENV = "GRIPPER_STUDIO_DESIGNS_DIR"
 #: File name (in the designs folder) of the autosaved last design.
 AUTOSAVE_NAME = "_autosave"
 
+#: The physics trials (as in studio.sim.trial.TRIALS, which needs pybullet to import).
+TRIALS: tuple[str, ...] = ("close", "lift", "pick_place")
+
 #: Largest object mesh a user may upload.
 MAX_UPLOAD_BYTES = 25 * 1024 * 1024
 
@@ -134,6 +137,116 @@ def _pose_mm(position_m: Any, wxyz: Any) -> np.ndarray:
     return T
 
 
+# ---------------------------------------------------------------- replays
+
+
+@dataclass(frozen=True, eq=False)
+class Replay:
+    """One or more simulated trials ready for the 3-D view: a mesh per body, world poses per frame.
+
+    Attributes:
+        t_s: (T,) frame times.
+        keys: B body keys ("finger_0_proximal", or "coupled/finger_0_proximal" side by side).
+        parts: key -> part name ("palm", "proximal", …, "object") for colouring.
+        meshes: key -> mesh (mm) in the body's frame (URDF link frame, or the placed object's frame).
+        positions_mm: (T, B, 3) world positions (trials side by side are shifted along world x).
+        wxyz: (T, B, 4) world orientations.
+        labels: (text, world position mm) per trial, e.g. the mechanism over each gripper.
+        trajectories: the trials, in order.
+        skipped: bodies that have no mesh here (e.g. the stand-in arm of pick_place).
+    """
+
+    t_s: np.ndarray
+    keys: list[str]
+    parts: dict[str, str]
+    meshes: dict[str, trimesh.Trimesh]
+    positions_mm: np.ndarray
+    wxyz: np.ndarray
+    labels: list[tuple[str, np.ndarray]]
+    trajectories: list[Any]
+    skipped: tuple[str, ...] = ()
+
+    def frame_at(self, t: float) -> int:
+        """Index of the last frame at or before time t (clamped)."""
+        return int(np.clip(np.searchsorted(self.t_s, t, side="right") - 1, 0, len(self.t_s) - 1))
+
+
+@dataclass(frozen=True, eq=False)
+class _Run:
+    label: str
+    design: GripperDesign
+    object_mesh: trimesh.Trimesh
+    trajectory: Any
+    offset_mm: np.ndarray
+
+
+def _build_replay(runs: list[_Run]) -> Replay:
+    n = max(len(r.trajectory.t_s) for r in runs)
+    keys: list[str] = []
+    parts: dict[str, str] = {}
+    meshes: dict[str, trimesh.Trimesh] = {}
+    pos_cols: list[np.ndarray] = []
+    rot_cols: list[np.ndarray] = []
+    labels: list[tuple[str, np.ndarray]] = []
+    skipped: list[str] = []
+    t_s = max((r.trajectory.t_s for r in runs), key=len)
+    for r in runs:
+        tr = r.trajectory
+        link_meshes = {name: part.link_mesh() for name, part in build_parts(r.design, "draft").items()}
+        prefix = f"{r.label}/" if len(runs) > 1 else ""
+        for b, body in enumerate(tr.body_names):
+            if body == "object":
+                mesh, part = r.object_mesh, "object"
+            elif body in INSTANCES:
+                part = INSTANCES[body]
+                mesh = link_meshes[part]
+            else:
+                skipped.append(body)
+                continue
+            key = prefix + body
+            keys.append(key)
+            parts[key] = part
+            meshes[key] = mesh
+            p = np.asarray(tr.positions_m[:, b], dtype=float) * 1000.0 + r.offset_mm
+            q = np.asarray(tr.wxyz[:, b], dtype=float)
+            pad = n - len(p)
+            pos_cols.append(np.concatenate([p, np.repeat(p[-1:], pad, axis=0)]) if pad else p)
+            rot_cols.append(np.concatenate([q, np.repeat(q[-1:], pad, axis=0)]) if pad else q)
+        if len(runs) > 1:
+            top = float(np.max(tr.positions_m[0, :, 2])) * 1000.0 + 40.0
+            labels.append((r.label, r.offset_mm + np.array([0.0, 0.0, top])))
+    return Replay(np.asarray(t_s, dtype=float), keys, parts, meshes, np.stack(pos_cols, axis=1),
+                  np.stack(rot_cols, axis=1), labels, [r.trajectory for r in runs], tuple(dict.fromkeys(skipped)))
+
+
+def trajectory_series(traj: Any) -> dict[str, tuple[list[str], np.ndarray]]:
+    """The studio's plots of one trial: title -> (series labels, (T, S) values) against `traj.t_s`."""
+    links = [f"finger {i} {j}" for i in (0, 1) for j in ("proximal", "distal")]
+    T = len(traj.t_s)
+    return {
+        "Joint angles [deg]": (links, np.degrees(np.asarray(traj.q_rad).reshape(T, 4))),
+        "Tendon force [N]": (["finger 0", "finger 1"], np.asarray(traj.tendon_force_n).reshape(T, 2)),
+        "Contact force [N]": (links, np.asarray(traj.contact_force_n).reshape(T, 4)),
+        "Hall sensors [deg]": (links, np.degrees(np.asarray(traj.sensor_q_rad).reshape(T, 4))),
+    }
+
+
+def format_outcome(traj: Any) -> str:
+    """Markdown: the outcome of one trial, its reason and its scalar results."""
+    meta = traj.metadata
+    head = (f"**{traj.outcome}** — {meta.get('trial', '?')} trial, {meta.get('mechanism', '?')}, "
+            f"{meta.get('object', '?')}")
+    metrics = ", ".join(f"{k} {v:.3g}" for k, v in traj.metrics.items() if isinstance(v, int | float))
+    return f"{head}\n\n{traj.reason}" + (f"\n\n<small>{metrics}</small>" if metrics else "")
+
+
+def format_comparison(rows: list[dict[str, str]]) -> str:
+    """Markdown table of a comparison (mechanism, outcome, reason)."""
+    lines = ["| mechanism | outcome | reason |", "|---|---|---|"]
+    lines += [f"| {r['mechanism']} | **{r['outcome']}** | {r['reason']} |" for r in rows]
+    return "\n".join(lines)
+
+
 # ---------------------------------------------------------------- session
 
 
@@ -180,6 +293,9 @@ class Session:
         self._uploaded: dict[str, Any] = {}
         #: How the gripper meets the object in a trial: "top" (pointing down) or "side".
         self.approach = "top"
+        self._runs: list[_Run] = []
+        self._replay: Replay | None = None
+        self._comparison: list[dict[str, str]] | None = None
         self._layout: OrderedDict[tuple[GripperDesign, str | None, str], Layout] = OrderedDict()
 
     # ------------------------------------------------------------ design and history
@@ -419,6 +535,113 @@ class Session:
             _trim(self._layout, 16)
         return self._layout[key]
 
+    def upload_object(self, filename: str, content: bytes) -> list[str]:
+        """Import a user mesh (STL, OBJ, PLY, GLB) and select it; returns the import's messages.
+
+        Raises:
+            ObjectError: the file is too big, unreadable or not a usable solid (names the file).
+        """
+        from objects.importer import import_mesh
+        from objects.library import object_names
+
+        if len(content) > MAX_UPLOAD_BYTES:
+            raise ObjectError(f"{filename}: {len(content) / 1e6:.1f} MB is over the upload limit of "
+                              f"{MAX_UPLOAD_BYTES / 1e6:.0f} MB")
+        stem = Path(filename).stem or "uploaded"
+        name = stem if stem not in object_names() else f"{stem} (uploaded)"
+        result = import_mesh(content, filename=filename, name=name)
+        self._uploaded[result.object.name] = result.object
+        self._object_name = result.object.name
+        return list(result.messages)
+
+    # ------------------------------------------------------------ simulation
+
+    def simulate(self, trial: str = "close", *, mechanism: str | None = None, seed: int = 0,
+                 progress: Callable[[float], None] | None = None, cancel: CancelFn | None = None) -> Any:
+        """Run one physics trial of the current design on the current object; it becomes the replay.
+
+        Args:
+            trial: "close", "lift" or "pick_place" (see studio.sim.trial.run_trial).
+            mechanism: tendon network to simulate (default: the design's).
+            seed: placement jitter and sensor noise seed.
+            progress: called with the fraction done (0..1).
+            cancel: polled during the run; True raises JobCancelled.
+
+        Returns:
+            The Trajectory.
+        """
+        from studio.sim.trial import run_trial
+
+        obj = self._require_object("simulate")
+        layout = self.layout()
+        traj = run_trial(self._design, obj, trial, mechanism=mechanism, seed=seed, progress=progress,
+                         cancel=cancel, approach=self.approach)
+        assert layout.object_mesh is not None
+        self._runs = [_Run(traj.metadata.get("mechanism", ""), self._design, layout.object_mesh, traj,
+                           np.zeros(3))]
+        self._replay = _build_replay(self._runs)
+        self._comparison = None
+        return traj
+
+    def compare(self, trial: str = "close", *, seed: int = 0, progress: Callable[[float], None] | None = None,
+                cancel: CancelFn | None = None) -> list[dict[str, str]]:
+        """Every mechanism on the current object, side by side along world x; rows of the outcome table."""
+        from studio.design import MECHANISMS
+        from studio.sim.trial import run_trial
+
+        obj = self._require_object("compare")
+        layout = self.layout()
+        assert layout.object_mesh is not None
+        d = self._design
+        spacing = d.palm_width_mm + d.link_thickness_mm + 2 * d.distal_length_mm + 60.0
+        runs, rows = [], []
+        for i, mech in enumerate(MECHANISMS):
+            self.check_cancel(cancel, "the comparison")
+
+            def part_progress(f: float, i: int = i) -> None:
+                if progress is not None:
+                    progress((i + f) / len(MECHANISMS))
+
+            traj = run_trial(d, obj, trial, mechanism=mech, seed=seed, progress=part_progress, cancel=cancel,
+                             approach=self.approach)
+            offset = np.array([(i - (len(MECHANISMS) - 1) / 2) * spacing, 0.0, 0.0])
+            runs.append(_Run(mech, d, layout.object_mesh, traj, offset))
+            rows.append({"mechanism": mech, "outcome": traj.outcome, "reason": traj.reason})
+        self._runs = runs
+        self._replay = _build_replay(runs)
+        self._comparison = rows
+        return rows
+
+    def _require_object(self, what: str) -> Any:
+        obj = self.current_object
+        if obj is None:
+            raise ObjectError(f"choose an object to {what} on first; objects: {', '.join(self.object_names())}")
+        return obj
+
+    @property
+    def replay(self) -> Replay | None:
+        """The last simulation or comparison, ready to replay (None before the first)."""
+        return self._replay
+
+    @property
+    def last_trajectory(self) -> Any | None:
+        """The Trajectory of the last simulation (the first mechanism's after a comparison)."""
+        return self._runs[0].trajectory if self._runs else None
+
+    @property
+    def comparison(self) -> list[dict[str, str]] | None:
+        return self._comparison
+
+    def export_trajectory(self) -> bytes:
+        """The last trajectory as .npz (studio.sim.trajectory format)."""
+        import tempfile
+
+        traj = self.last_trajectory
+        if traj is None:
+            raise StudioError("nothing to download yet: run a simulation first")
+        with tempfile.TemporaryDirectory() as tmp:
+            return traj.save(Path(tmp) / "trajectory.npz").read_bytes()
+
     # ------------------------------------------------------------ readouts
 
     def derived(self) -> dict[str, Any]:
@@ -429,30 +652,30 @@ class Session:
             _trim(self._derived, 8)
         return self._derived[d]
 
-    def printability(self, resolution: str = "print") -> dict[str, Any]:
-        """Mass in PLA, bed fit and warnings per part (from the meshes, until cad.check lands)."""
-        d = self._design
-        parts = self.parts(resolution)
-        count = {p: list(INSTANCES.values()).count(p) for p in parts}
-        rows, warnings = [], []
-        total_g = 0.0
-        bed = np.array([d.bed_x_mm, d.bed_y_mm, d.bed_z_mm])
-        for name, mesh in parts.items():
-            vol_cm3 = float(mesh.volume) / 1000.0
-            area_cm2 = float(mesh.area) / 100.0
-            shell_cm3 = min(vol_cm3, area_cm2 * d.shell_thickness_mm / 10.0)
-            mass_g = d.pla_density_g_per_cm3 * (shell_cm3 + d.infill_ratio * (vol_cm3 - shell_cm3))
-            ext = np.sort(mesh.extents)
-            fits = bool(np.all(ext <= np.sort(bed)))
-            if not fits:
-                warnings.append(f"{name} ({ext[2]:.0f} mm) does not fit the bed")
-            if not mesh.is_watertight:
+    def printability(self, resolution: str = "draft") -> dict[str, Any]:
+        """Print checks per part (cad.check): PLA mass, bed fit, watertightness; and the warnings."""
+        from cad.check import PART_COUNTS, check_parts, total_printed_mass_g
+
+        checks = check_parts(self._design, resolution)
+        warnings = []
+        for name, c in checks.items():
+            if not c.fits_bed:
+                warnings.append(f"{name} ({c.footprint_mm[1]:.0f} x {c.footprint_mm[0]:.0f} x {c.size_mm[2]:.0f} mm) "
+                                "does not fit the print bed")
+            if not (c.watertight and c.stl_watertight):
                 warnings.append(f"{name} is not watertight")
-            rows.append({"part": name, "count": count[name], "mass_g": mass_g, "fits_bed": fits,
-                         "extents_mm": mesh.extents.tolist()})
-            total_g += mass_g * count[name]
-        return {"parts": rows, "total_mass_g": total_g, "fits_bed": all(r["fits_bed"] for r in rows),
-                "warnings": warnings}
+            if c.status != "NoError":
+                warnings.append(f"{name}: manifold status {c.status}")
+        rows = [{"part": n, "count": PART_COUNTS[n], "mass_g": c.mass_g, "fits_bed": c.fits_bed,
+                 "size_mm": c.size_mm, "ok": c.ok} for n, c in checks.items()]
+        return {"parts": rows, "total_mass_g": total_printed_mass_g(checks),
+                "fits_bed": all(c.fits_bed for c in checks.values()), "warnings": warnings}
+
+    def check_collisions(self) -> str:
+        """Whether fingers, palm and links collide anywhere over the joint range (cad.assembly)."""
+        from cad.assembly import check_collisions
+
+        return check_collisions(self._design).message()
 
     # ------------------------------------------------------------ exports (bytes)
 
@@ -461,12 +684,37 @@ class Session:
         return design_to_text(self._design, fmt).encode("utf-8")
 
     def export_stl_zip(self, resolution: str = "print") -> bytes:
-        """A zip of one binary STL per printed part (mm)."""
+        """A zip of one binary STL per printed part (mm, print frame, flat face down)."""
+        from cad.export import export_stl_bytes
+        from cad.part import PART_NAMES
+
         buf = io.BytesIO()
         with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
-            for name, mesh in self.parts(resolution).items():
-                zf.writestr(f"{name}.stl", _stl_bytes(mesh))
+            for name in PART_NAMES:
+                zf.writestr(f"{name}.stl", export_stl_bytes(self._design, name, resolution))
         return buf.getvalue()
+
+    def export_3mf(self, resolution: str = "print") -> bytes:
+        """One 3MF plate with every printed part of one gripper (mm)."""
+        from cad.export import export_3mf_bytes
+
+        return export_3mf_bytes(self._design, resolution)
+
+    def export_urdf_zip(self, resolution: str = "draft") -> bytes:
+        """The URDF package (gripper.urdf, meshes/*.stl) as a zip."""
+        from cad.export import export_urdf_files
+
+        buf = io.BytesIO()
+        with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
+            for rel, data in export_urdf_files(self._design, resolution).items():
+                zf.writestr(f"gripper_urdf/{rel}", data)
+        return buf.getvalue()
+
+    def export_bundle(self, resolution: str = "print") -> bytes:
+        """Everything in one zip: STLs, 3MF, URDF package, BOM, print checks, design file."""
+        from cad.export import export_zip_bytes
+
+        return export_zip_bytes(self._design, resolution)
 
     # ------------------------------------------------------------ jobs
 
@@ -493,22 +741,15 @@ def format_readout(derived: Mapping[str, Any], printability: Mapping[str, Any]) 
         f"| stall torque prox / dist | {derived['stall_torque_proximal_nmm']:.0f} / "
         f"{derived['stall_torque_distal_nmm']:.0f} N·mm |",
         f"| free closing time | {derived['free_closing_time_s']:.2f} s |",
-        f"| ejection risk | **{e.get('verdict', '-')}** |",
+        f"| ejection risk ({e.get('object', 'reference object')}) | **{e.get('verdict', '-')}** |",
         f"| PLA mass | {printability['total_mass_g']:.0f} g |",
         f"| fits the bed | {'yes' if printability['fits_bed'] else '**no**'} |",
     ]
     if e.get("reason"):
-        lines.append(f"\n{e['reason']}")
+        lines.append(f"\nEjection check: {e['reason']}.")
     for w in printability.get("warnings", []):
         lines.append(f"\n⚠ {w}")
     return "\n".join(lines)
-
-
-def _stl_bytes(mesh: trimesh.Trimesh) -> bytes:
-    data = mesh.export(file_type="stl")
-    if not isinstance(data, bytes):
-        raise StudioError("trimesh did not return binary STL bytes")
-    return data
 
 
 def _changed_fields(a: GripperDesign, b: GripperDesign) -> tuple[str, ...]:

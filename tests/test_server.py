@@ -232,3 +232,132 @@ def test_studio_serve_prints_a_loopback_url_that_serves_the_offline_client(tmp_p
     finally:
         proc.terminate()
         proc.wait(10)
+
+
+def _positions(c: HeadlessClient, node: str) -> list[np.ndarray]:
+    return [np.asarray(m["position"]) for m in c.snapshot() if m["type"] == "SetPositionMessage" and m["name"] == node]
+
+
+def _simulated(app: StudioApp, client: HeadlessClient) -> StudioTab:
+    tab = _tab(app)
+    client.click("Simulate")
+    client.wait_for(lambda: tab.session.replay is not None, timeout=120)
+    tab.worker.wait_idle()
+    return tab
+
+
+def test_simulate_shows_the_outcome_then_play_sends_the_replay_poses(app, client):
+    tab = _simulated(app, client)
+    traj = tab.session.last_trajectory
+    assert traj.outcome in tab.outcome.content
+    client.wait_for(lambda: [m for m in client.find("NotificationShowMessage")
+                             if m["props"]["title"] == "Simulation done"])
+    before = len(_positions(client, "/replay/finger_0_distal"))
+    client.set_value("Speed", "2x")
+    client.click("Play")
+    client.wait_for(lambda: len(_positions(client, "/replay/finger_0_distal")) > before + 5, timeout=20)
+    sent = _positions(client, "/replay/finger_0_distal")
+    assert len({tuple(np.round(p, 6)) for p in sent[before:]}) > 1  # the distal link moves
+    client.wait_for(lambda: not tab.player.playing, timeout=30)
+    assert tab.player.time.value == pytest.approx(tab.player.time.max)
+
+
+def test_scrubbing_the_replay_time_poses_every_body_at_that_frame(app, client):
+    tab = _simulated(app, client)
+    replay = tab.session.replay
+    t = float(replay.t_s[len(replay.t_s) // 2])
+    tab.player.time.value = t
+    k = replay.frame_at(t)
+    for b, key in enumerate(replay.keys):
+        assert np.allclose(tab.view.replay.nodes[key].position, replay.positions_mm[k, b] / 1000, atol=1e-6)
+    assert not tab.view.design_visible
+
+
+def test_the_plots_show_the_trajectory_and_a_cursor_at_the_replay_time(app, client):
+    tab = _simulated(app, client)
+    traj = tab.session.last_trajectory
+    plot = tab.plots.handles["Joint angles [deg]"]
+    x, *series = plot.data
+    assert len(series) == 5  # four joints and the cursor
+    t = float(traj.t_s[len(traj.t_s) // 3])
+    tab.player.time.value = t
+    x, *series = tab.plots.handles["Joint angles [deg]"].data
+    cursor = series[-1]
+    assert np.count_nonzero(np.isfinite(cursor)) == 2 and np.allclose(x[np.isfinite(cursor)], t)
+
+
+def test_editing_the_design_after_a_simulation_shows_the_design_again(app, client):
+    tab = _simulated(app, client)
+    assert not tab.view.design_visible
+    client.set_value(SLIDER, 60.0)
+    client.wait_for(lambda: tab.session.design.proximal_length_mm == 60.0)
+    tab.worker.wait_idle()
+    assert tab.view.design_visible
+
+
+def test_an_uploaded_object_mesh_is_selected_and_its_import_messages_shown(app, client):
+    tab = _tab(app)
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
+    client.upload("Upload object mesh", "ball.stl", ball.export(file_type="stl"))
+    client.wait_for(lambda: tab.session.object_name == "ball", timeout=30)
+    client.wait_for(lambda: [m for m in client.find("NotificationShowMessage")
+                             if m["props"]["title"] == "Imported ball.stl"])
+    tab.worker.wait_idle()
+    assert tab.object_choice.value == "ball"
+    assert tab.view.object_node is not None
+
+
+def test_a_broken_upload_becomes_a_notification_and_keeps_the_object(app, client):
+    tab = _tab(app)
+    client.upload("Upload object mesh", "junk.stl", b"solid nothing here")
+    client.wait_for(lambda: [m for m in client.find("NotificationShowMessage") if "junk.stl" in m["props"]["body"]],
+                    timeout=30)
+    assert tab.session.object_name == "pet_bottle_500ml_empty"
+
+
+def test_an_upload_over_the_cap_is_refused(app, client):
+    tab = _tab(app)
+    tab.config.max_upload_bytes = 10_000
+    try:
+        client.upload("Upload object mesh", "huge.stl", b"\0" * 20_000)
+        client.wait_for(lambda: [m for m in client.find("NotificationShowMessage")
+                                 if m["props"]["title"] == "Upload refused"], timeout=30)
+    finally:
+        tab.config.max_upload_bytes = 25 * 1024 * 1024
+
+
+def test_choosing_no_object_removes_it_from_the_view(app, client):
+    tab = _tab(app)
+    client.set_value("Object", "(no object)")
+    client.wait_for(lambda: tab.session.object_name is None, timeout=30)
+    tab.worker.wait_idle()
+    assert tab.view.object_node is None
+
+
+def test_the_replay_downloads_as_one_self_contained_html_page(app, client):
+    _simulated(app, client)
+    client.click("Download replay (HTML)")
+    page = client.wait_for(client.downloads, timeout=60)["gripper_replay.html"].decode()
+    assert "__VISER_EMBED_DATA__" in page and "<html" in page.lower()
+
+
+def test_the_3mf_urdf_and_bundle_downloads_arrive(app, client):
+    _tab(app)
+    for label in ("Download 3MF plate", "Download URDF package", "Download everything (zip)"):
+        client.click(label)
+    files = client.wait_for(lambda: len(client.downloads()) == 3 and client.downloads(), timeout=60)
+    assert set(files) == {"gripper_plate.3mf", "gripper_urdf.zip", "gripper_bundle.zip"}
+    with zipfile.ZipFile(io.BytesIO(files["gripper_bundle.zip"])) as zf:
+        assert "design.toml" in zf.namelist()
+
+
+def test_compare_replays_every_mechanism_side_by_side_with_the_outcome_table(app, client):
+    tab = _tab(app)
+    client.click("Compare mechanisms")
+    client.wait_for(lambda: tab.session.comparison is not None, timeout=180)
+    tab.worker.wait_idle()
+    for mech in GripperDesign.__dataclass_fields__["mechanism"].metadata["spec"]["choices"]:
+        assert f"| {mech} |" in tab.outcome.content
+        assert f"{mech}/object" in tab.view.replay.nodes
+    xs = sorted(float(tab.view.replay.nodes[f"{m}/palm"].position[0]) for m in ("movable_pulley", "coupled"))
+    assert xs[1] - xs[0] > 0.1  # side by side, not on top of each other

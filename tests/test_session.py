@@ -10,8 +10,8 @@ import pytest
 import trimesh
 
 from studio.design import GripperDesign, design_from_mapping
-from studio.errors import DesignError, StudioError
-from studio.session import AUTOSAVE_NAME, DesignStore, Session
+from studio.errors import DesignError, JobCancelled, StudioError
+from studio.session import AUTOSAVE_NAME, DesignStore, Session, format_outcome, trajectory_series
 
 
 @pytest.fixture()
@@ -195,3 +195,88 @@ def test_the_readout_shows_the_pulley_ratio_and_the_pla_mass(session):
     text = session.readout_text()
     assert f"{8.1 / 6.5:.3f}" in text
     assert "PLA mass" in text
+
+
+def test_the_session_lists_the_same_trials_as_the_simulator():
+    from studio.session import TRIALS
+    from studio.sim.trial import TRIALS as SIM_TRIALS
+
+    assert tuple(SIM_TRIALS) == TRIALS
+
+
+def test_a_new_session_starts_on_the_empty_pet_bottle_and_lays_it_out_under_the_fingers(session):
+    layout = session.layout()
+    assert layout.object_name == "pet_bottle_500ml_empty"
+    assert layout.world_T_gripper[2, 2] == pytest.approx(-1.0)  # fingers point down
+    assert layout.world_T_object[2, 3] >= 0.0
+    palm_z = layout.world_T_gripper[2, 3]
+    assert palm_z > layout.object_mesh.bounds[1][2] - layout.object_mesh.bounds[0][2]
+
+
+def test_an_unknown_object_is_refused_with_the_list_of_names(session):
+    with pytest.raises(StudioError, match="tennis_ball"):
+        session.select_object("tenis_ball")
+    assert session.object_name == "pet_bottle_500ml_empty"
+
+
+def test_simulating_without_an_object_says_to_choose_one(session):
+    session.select_object(None)
+    with pytest.raises(StudioError, match="choose an object"):
+        session.simulate("close")
+
+
+def test_a_close_trial_becomes_a_replay_with_a_mesh_and_a_pose_per_frame_for_every_body(session):
+    traj = session.simulate("close", progress=lambda f: None)
+    replay = session.replay
+    assert session.last_trajectory is traj
+    assert set(replay.keys) == set(traj.body_names)
+    T = len(traj.t_s)
+    assert replay.positions_mm.shape == (T, len(replay.keys), 3) and replay.wxyz.shape == (T, len(replay.keys), 4)
+    b = traj.body_names.index("object")
+    assert np.allclose(replay.positions_mm[:, replay.keys.index("object")], traj.positions_m[:, b] * 1000)
+    series = trajectory_series(traj)
+    assert all(values.shape[0] == T for _, values in series.values())
+    assert traj.outcome in format_outcome(traj)
+
+
+def test_a_cancelled_simulation_raises_and_keeps_no_replay(session):
+    with pytest.raises(JobCancelled):
+        session.simulate("close", cancel=lambda: True)
+    assert session.replay is None
+
+
+def test_an_uploaded_mesh_is_imported_in_mm_and_selected(session):
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.03)  # metres: the auto rule says m
+    messages = session.upload_object("ball.stl", ball.export(file_type="stl"))
+    assert session.object_name == "ball" and "ball" in session.object_names()
+    assert max(session.current_object.size_mm) == pytest.approx(60.0, rel=0.02)
+    assert any("m" in m for m in messages)
+
+
+def test_an_upload_over_the_size_limit_is_refused_before_import(session, monkeypatch):
+    monkeypatch.setattr("studio.session.MAX_UPLOAD_BYTES", 1000)
+    with pytest.raises(StudioError, match="over the upload limit"):
+        session.upload_object("big.stl", b"x" * 2000)
+
+
+def test_an_unreadable_upload_is_an_object_error_naming_the_file(session):
+    with pytest.raises(StudioError, match="junk.stl"):
+        session.upload_object("junk.stl", b"not a mesh at all")
+    assert session.object_name == "pet_bottle_500ml_empty"
+
+
+def test_the_printability_readout_comes_from_the_cad_checks(session):
+    p = session.printability()
+    assert {r["part"] for r in p["parts"]} == set(session.parts())
+    assert p["total_mass_g"] > 0 and p["fits_bed"]
+    session.apply(bed_x_mm=100.0, bed_y_mm=100.0, bed_z_mm=100.0)
+    assert not session.printability()["fits_bed"]
+
+
+@pytest.mark.parametrize("export", ["export_3mf", "export_urdf_zip"])
+def test_the_3mf_and_urdf_exports_are_non_empty_files(session, export):
+    data = getattr(session, export)()
+    assert len(data) > 1000
+    if export == "export_urdf_zip":
+        with zipfile.ZipFile(io.BytesIO(data)) as zf:
+            assert "gripper_urdf/gripper.urdf" in zf.namelist()

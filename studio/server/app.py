@@ -40,8 +40,8 @@ class StudioApp:
         self.server.gui.configure_theme(show_share_button=False, control_width="large", dark_mode=False,
                                         brand_color=(235, 140, 60))
         self.server.scene.set_up_direction("+z")
-        self.server.initial_camera.position = (0.22, -0.34, 0.24)
-        self.server.initial_camera.look_at = (0.0, 0.0, 0.08)
+        self.server.initial_camera.position = (0.17, -0.27, 0.21)
+        self.server.initial_camera.look_at = (0.0, 0.0, 0.075)
         self.server.scene.add_grid("/table", width=0.6, height=0.6, cell_size=0.02, plane="xy")
         self.tabs: dict[int, StudioTab] = {}
         self._tabs_lock = threading.Lock()

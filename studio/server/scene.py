@@ -93,6 +93,14 @@ class MeshGroup:
             node.wxyz = wxyz
             node.position = pos
 
+    def set_poses_wxyz(self, names: list[str], positions_mm: np.ndarray, wxyz: np.ndarray) -> None:
+        """Poses given as positions (B, 3) in mm and orientations (B, 4), one row per name."""
+        for name, p, q in zip(names, positions_mm, wxyz, strict=True):
+            node = self.nodes.get(name)
+            if node is not None:
+                node.wxyz = q
+                node.position = p * MM_TO_M
+
     def set_visible(self, visible: bool) -> None:
         for node in self.nodes.values():
             node.visible = visible
@@ -115,6 +123,7 @@ class StudioView:
         self.replay = MeshGroup(scene, "/replay")
         self.object_node: viser.MeshHandle | None = None
         self._object_mesh_id: int | None = None
+        self.design_visible = True
 
     def set_layout(self, world_T_gripper_mm: np.ndarray, object_mesh: trimesh.Trimesh | None,
                    world_T_object_mm: np.ndarray | None) -> None:
@@ -142,6 +151,9 @@ class StudioView:
 
     def show_design(self, visible: bool) -> None:
         """Design mode (preview gripper and object) or replay mode."""
+        if visible == self.design_visible:
+            return
+        self.design_visible = visible
         self.gripper_frame.visible = visible
         self.gripper.set_visible(visible)
         if self.object_node is not None:

@@ -19,15 +19,28 @@ import viser
 
 from studio.errors import DesignError, JobCancelled, StudioError
 from studio.server.panels import build_design_panels, sync_panels
+from studio.server.player import Player
+from studio.server.plots import TrajectoryPlots
+from studio.server.replay import replay_html
 from studio.server.scene import StudioView
 from studio.server.worker import SessionWorker
-from studio.session import Change, DesignStore, Session
+from studio.session import (
+    TRIALS,
+    Change,
+    DesignStore,
+    Session,
+    format_comparison,
+    format_outcome,
+    trajectory_series,
+)
 
 #: While a slider moves, meshes rebuild at draft resolution; once no value arrived for this long,
 #: they rebuild at print resolution (viser 1.1.1 sliders have no release event).
 SETTLE_S = 0.3
 
 NoteColor = Literal["blue", "green", "red", "yellow", "gray"]
+NO_OBJECT = "(no object)"
+PLOT_TITLES = ("Joint angles [deg]", "Tendon force [N]", "Contact force [N]", "Hall sensors [deg]")
 
 
 @dataclass
@@ -72,6 +85,7 @@ class StudioTab:
         self._pending_since: float | None = None
         self._settle_timer: threading.Timer | None = None
         self._closed = False
+        self._cancel = threading.Event()
         self.view = StudioView(client.scene)
         self._build_gui()
         for notice in self.session.notices:
@@ -93,14 +107,54 @@ class StudioTab:
             undo_redo = gui.add_button_group("History", ("Undo", "Redo", "Reset"))
             undo_redo.on_click(lambda e: self._submit("history", lambda: self._history(e.target.value)))
             self.fields = build_design_panels(gui, self.session.design, self._on_field)
+            collide = gui.add_button("Check finger collisions", icon=viser.Icon.ALERT_TRIANGLE,
+                                     hint="pose palm, knuckles and links over the joint range (takes a few s)")
+            collide.on_click(lambda _e: self._submit("collisions", self._check_collisions))
+            self.collisions = gui.add_markdown("")
+        with tabs.add_tab("Simulate", viser.Icon.PLAYER_PLAY):
+            self._build_simulate(gui)
         with tabs.add_tab("Files", viser.Icon.DOWNLOAD):
             self._build_files(gui)
+
+    def _build_simulate(self, gui: viser.GuiApi) -> None:
+        with gui.add_folder("Object"):
+            names = self.session.object_names()
+            current = self.session.object_name or NO_OBJECT
+            self.object_choice: Any = gui.add_dropdown("Object", (NO_OBJECT, *names), initial_value=current)
+            self.object_choice.on_update(lambda _e: self._submit("object", self._select_object))
+            self.object_upload = gui.add_upload_button(
+                "Upload object mesh", icon=viser.Icon.UPLOAD, mime_type=".stl,.obj,.ply,.glb",
+                hint=f"STL, OBJ, PLY or GLB up to {self.config.max_upload_bytes // (1024 * 1024)} MB")
+            self.object_upload.on_upload(self._on_object_upload)
+            self.approach: Any = gui.add_dropdown("Approach", ("top", "side"), initial_value=self.session.approach,
+                                                  hint="top: pointing down (tall objects lie on their side); "
+                                                  "side: horizontal, the object standing")
+            self.approach.on_update(lambda _e: self._submit("object", self._select_object))
+        with gui.add_folder("Physics"):
+            self.trial: Any = gui.add_dropdown("Trial", TRIALS, initial_value="close")
+            self.simulate_button = gui.add_button("Simulate", icon=viser.Icon.PLAYER_PLAY, color="orange")
+            self.simulate_button.on_click(lambda _e: self._start_job("simulate", self._simulate))
+            self.compare_button = gui.add_button("Compare mechanisms", icon=viser.Icon.LAYOUT_COLUMNS,
+                                                 hint="every mechanism on this object, side by side")
+            self.compare_button.on_click(lambda _e: self._start_job("compare", self._compare))
+            self.cancel_button = gui.add_button("Cancel", icon=viser.Icon.X, disabled=True)
+            self.cancel_button.on_click(lambda _e: self._cancel.set())
+            self.progress: Any = gui.add_progress_bar(0.0, animated=True, visible=False)
+            self.outcome = gui.add_markdown("")
+        with gui.add_folder("Replay"):
+            self.player = Player(self.client, self.view, self._on_replay_time)
+        self.plots = TrajectoryPlots(gui, PLOT_TITLES)
 
     def _build_files(self, gui: viser.GuiApi) -> None:
         with gui.add_folder("Download"):
             for label, job in (
                 ("Download STL (zip)", lambda: ("gripper_stl.zip", self.session.export_stl_zip())),
+                ("Download 3MF plate", lambda: ("gripper_plate.3mf", self.session.export_3mf())),
+                ("Download URDF package", lambda: ("gripper_urdf.zip", self.session.export_urdf_zip())),
+                ("Download everything (zip)", lambda: ("gripper_bundle.zip", self.session.export_bundle())),
                 ("Download design (TOML)", lambda: ("gripper_design.toml", self.session.export_design())),
+                ("Download replay (HTML)", self._replay_page),
+                ("Download trajectory (npz)", lambda: ("trajectory.npz", self.session.export_trajectory())),
             ):
                 b = gui.add_button(label, icon=viser.Icon.DOWNLOAD)
                 b.on_click(self._download_handler(label, job))
@@ -161,6 +215,8 @@ class StudioTab:
         if not change.fields:
             return
         self.stats.edits_applied += 1
+        if not self.view.design_visible:
+            self.player.show_design()
         self._rebuild("draft")
         if since is not None:
             self.stats.latencies.append((since, time.perf_counter()))
@@ -196,6 +252,95 @@ class StudioTab:
 
     def _update_readout(self) -> None:
         self.readout.content = self.session.readout_text()
+
+    def _check_collisions(self) -> None:
+        self.collisions.content = "*checking…*"
+        self.collisions.content = self.session.check_collisions()
+
+    # ------------------------------------------------------------ objects and simulation
+
+    def _select_object(self) -> None:
+        name = self.object_choice.value
+        self.session.approach = self.approach.value
+        self.session.select_object(None if name == NO_OBJECT else name)
+        self._show_layout()
+
+    def _show_layout(self) -> None:
+        layout = self.session.layout()
+        with self.client.atomic():
+            self.view.set_layout(layout.world_T_gripper, layout.object_mesh, layout.world_T_object)
+        self.player.show_design()
+
+    def _on_object_upload(self, event: Any) -> None:
+        upload = event.target.value
+        if len(upload.content) > self.config.max_upload_bytes:
+            self.notify("Upload refused", f"{upload.name}: {len(upload.content) / 1e6:.1f} MB is over the "
+                        f"{self.config.max_upload_bytes / 1e6:.0f} MB limit", color="red")
+            return
+        self._submit("upload", lambda: self._import_object(upload.name, upload.content))
+
+    def _import_object(self, filename: str, content: bytes) -> None:
+        messages = self.session.upload_object(filename, content)
+        self.object_choice.options = (NO_OBJECT, *self.session.object_names())
+        self.object_choice.value = self.session.object_name  # queues an "object" job: shows the layout
+        self.notify(f"Imported {filename}", "; ".join(messages) or "the mesh imported as it was",
+                    color="green")
+
+    def _start_job(self, key: str, fn: Callable[[], None]) -> None:
+        self._cancel.clear()
+        self._submit(key, fn)
+
+    def _run_with_progress(self, what: str, job: Callable[[Callable[[float], None], Callable[[], bool]], Any]) -> Any:
+        self.simulate_button.disabled = self.compare_button.disabled = True
+        self.cancel_button.disabled = False
+        self.progress.value = 0.0
+        self.progress.visible = True
+        self.outcome.content = f"*{what}…*"
+        try:
+            return job(lambda f: setattr(self.progress, "value", round(100.0 * f, 1)), self._cancel.is_set)
+        except StudioError:
+            self.outcome.content = ""
+            raise
+        finally:
+            self.progress.visible = False
+            self.simulate_button.disabled = self.compare_button.disabled = False
+            self.cancel_button.disabled = True
+
+    def _simulate(self) -> None:
+        trial = self.trial.value
+        traj = self._run_with_progress(
+            f"simulating the {trial} trial",
+            lambda progress, cancel: self.session.simulate(trial, progress=progress, cancel=cancel))
+        self.outcome.content = format_outcome(traj)
+        self._show_replay(traj)
+        self.notify("Simulation done", f"{traj.outcome}: {traj.reason}", color="green")
+
+    def _compare(self) -> None:
+        trial = self.trial.value
+        rows = self._run_with_progress(
+            f"running the {trial} trial with every mechanism",
+            lambda progress, cancel: self.session.compare(trial, progress=progress, cancel=cancel))
+        self.outcome.content = format_comparison(rows)
+        traj = self.session.last_trajectory
+        self._show_replay(traj)
+        self.notify("Comparison done", ", ".join(f"{r['mechanism']}: {r['outcome']}" for r in rows), color="green")
+
+    def _show_replay(self, traj: Any) -> None:
+        replay = self.session.replay
+        assert replay is not None
+        self.plots.set_series(traj.t_s, trajectory_series(traj))
+        self.player.load(replay)
+        if replay.skipped:
+            self.notify("Not shown in the replay", f"no meshes for: {', '.join(replay.skipped)}", color="yellow")
+
+    def _on_replay_time(self, t: float, paused: bool) -> None:
+        self.plots.set_cursor(t, force=paused)
+
+    def _replay_page(self) -> tuple[str, bytes]:
+        replay = self.session.replay
+        if replay is None:
+            raise StudioError("nothing to replay yet: run a simulation first")
+        return "gripper_replay.html", replay_html(replay)
 
     def _after_design_change(self, change: Change | None, what: str) -> None:
         if change is None:
@@ -272,11 +417,13 @@ class StudioTab:
             self.notify(f"Internal error in {key.split(':')[0]}", f"{type(exc).__name__}: {exc}", color="red")
 
     def close(self) -> None:
-        """Stop the worker and timers (the tab's client handle is already gone)."""
+        """Stop the worker, the player and timers (the tab's client handle is already gone)."""
         with self._lock:
             self._closed = True
             if self._settle_timer is not None:
                 self._settle_timer.cancel()
+        self._cancel.set()
+        self.player.close()
         self.worker.close()
         try:
             self.session.autosave_now()

@@ -15,7 +15,7 @@ ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--d
         "--disable-sync", "--no-first-run", "--disable-quic"]
 
 
-def main(out: str, preview: float = 0.45) -> None:
+def main(out: str, preview: float = 0.45, simulate_out: str | None = None) -> None:
     with tempfile.TemporaryDirectory() as designs, tempfile.TemporaryDirectory() as udd, sync_playwright() as p:
         app = StudioApp(port=0, designs_dir=designs)
         try:
@@ -36,6 +36,17 @@ def main(out: str, preview: float = 0.45) -> None:
             page.wait_for_timeout(1500)
             Path(out).parent.mkdir(parents=True, exist_ok=True)
             page.screenshot(path=out)
+            if simulate_out:
+                page.get_by_role("tab", name="Simulate").click()
+                page.get_by_role("button", name="Simulate").first.click()
+                page.get_by_text("Replay time [s]").first.wait_for()
+                t0 = time.monotonic()
+                while tab.session.replay is None and time.monotonic() - t0 < 120:
+                    time.sleep(0.1)
+                tab.worker.wait_idle()
+                tab.player.time.value = float(tab.player.time.max) * 0.8
+                page.wait_for_timeout(4000)
+                page.screenshot(path=simulate_out)
             ctx.close()
         finally:
             app.stop()
@@ -43,4 +54,5 @@ def main(out: str, preview: float = 0.45) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else "static/screenshot.png")
+    main(sys.argv[1] if len(sys.argv) > 1 else "static/screenshot.png",
+         simulate_out=sys.argv[2] if len(sys.argv) > 2 else None)
