@@ -54,6 +54,43 @@ def test_batched_closing_agrees_with_the_planar_closing_for_every_mechanism(mech
             assert np.linalg.norm(batch.contact_point_mm[i, c.finger, k] - c.point_mm) < 1.5
 
 
+def random_outline(rng: np.random.Generator) -> np.ndarray:
+    """An ellipse, a rectangle or a random convex-ish heptagon, turned and placed between the fingers."""
+    kind = rng.integers(3)
+    if kind == 0:
+        t = np.linspace(0, 2 * np.pi, 80, endpoint=False)
+        poly = np.c_[rng.uniform(8, 34) * np.cos(t), rng.uniform(8, 34) * np.sin(t)]
+    elif kind == 1:
+        a, b = rng.uniform(8, 34, 2)
+        poly = np.array([[-a, -b], [a, -b], [a, b], [-a, b]])
+    else:
+        t = np.sort(rng.uniform(0, 2 * np.pi, 7))
+        r = rng.uniform(10, 32, 7)
+        poly = np.c_[r * np.cos(t), r * np.sin(t)]
+    ang = rng.uniform(0, np.pi)
+    rot = np.array([[np.cos(ang), -np.sin(ang)], [np.sin(ang), np.cos(ang)]])
+    return poly @ rot.T + [rng.uniform(-12, 12), rng.uniform(15, 110)]
+
+
+@pytest.mark.parametrize("mechanism", MECHANISMS)
+def test_batched_closing_agrees_with_the_planar_closing_on_random_outlines(mechanism):
+    design = GripperDesign(mechanism=mechanism)
+    rng = np.random.default_rng(7)
+    outlines = [random_outline(rng) for _ in range(15)]
+    batch = close_outlines(design, *batch_of(outlines), len(outlines))
+    compared = 0
+    for i, poly in enumerate(outlines):
+        ref = close_against_outline(design, poly)
+        assert bool(batch.initial_overlap[i]) == ref.initial_overlap
+        if ref.initial_overlap:
+            continue
+        compared += 1
+        mine = {(f, ("proximal", "distal")[k]) for f, k in zip(*np.nonzero(batch.contact_mask[i]), strict=True)}
+        assert mine == ref.contact_links()
+        np.testing.assert_allclose(batch.q_final_rad[i], ref.final_q_rad, atol=math.radians(1.0))
+    assert compared >= 5
+
+
 def test_a_distal_contact_stops_the_finger_in_the_planar_closing():
     # a small object far from the palm: the distal links touch first and the proximals stay put
     result = close_against_outline(GripperDesign(), circle_outline(28.0, (0.0, 100.0)))
