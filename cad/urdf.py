@@ -81,7 +81,7 @@ def convex_pieces(part: Part, design: GripperDesign) -> list[trimesh.Trimesh]:
 
 
 def _fmt(values: np.ndarray | tuple[float, ...] | list[float]) -> str:
-    return " ".join(f"{float(v):.9g}" for v in values)
+    return " ".join(f"{(0.0 if abs(float(v)) < 1e-12 else float(v)):.9g}" for v in values)
 
 
 def _origin(parent: ET.Element, xyz: np.ndarray | tuple[float, ...],
