@@ -240,3 +240,50 @@ def test_hall_magnet_pocket_sits_on_the_joint_axis_facing_a_pcb_slot_behind_one_
     assert ys[0] == pytest.approx(j.width / 2 - j.pcb_depth, abs=1e-4)  # slot floor
     assert ys[0] - ys[1] == pytest.approx(design.min_wall_mm, abs=1e-4)  # wall facing the magnet
     assert ys[1] == pytest.approx(j.gap_y1, abs=1e-4)
+
+
+def _free_path_volume(design: GripperDesign, name: str, a, b) -> float:
+    """Volume of part material a tendon of the design's diameter would cut along a -> b (link frame)."""
+    from cad.primitive import apply, capsule
+
+    part = build_part(design, name, "print")
+    solid = apply(part.manifold, part.link_T_print)
+    return (solid ^ capsule(a, b, design.tendon_diameter_mm / 2 - 0.01, "print")).volume()
+
+
+@pytest.mark.parametrize("design", [GripperDesign(), GripperDesign(link_thickness_mm=24.0, knuckle_length_mm=28.0,
+                                                                   proximal_pulley_radius_mm=10.0)])
+def test_a_tendon_of_the_design_diameter_runs_freely_through_every_routing_channel(design):
+    j = geo.joint_layout(design)
+    dr = geo.drive(design)
+    od = dr.bearing[2]
+    r1, r2 = design.proximal_pulley_radius_mm, design.distal_pulley_radius_mm
+    r_pass = geo.pass_radius_mm(design)
+    z_in, z_gap = dr.channel[5] - 0.5, dr.fork_bottom_z + 0.5
+    routes = [
+        ("knuckle", (dr.carriage_x + od / 2, j.groove_y, z_in), (r1, j.groove_y, z_gap)),  # branch 1
+        ("knuckle", (dr.carriage_x - od / 2, j.pass_y, z_in), (r_pass, j.pass_y, z_gap)),  # branch 2
+        ("proximal", (r1, j.groove_y, -j.thickness), (r1, j.groove_y, 0.0)),  # into the proximal groove
+        ("proximal", (r_pass, j.pass_y, -j.thickness), (r_pass, j.pass_y, 0.0)),  # branch 2 enters the link
+        ("proximal", (r_pass, j.pass_y, 0.0), (r2, j.pass_y, design.proximal_length_mm)),  # through the link
+        ("distal", (r2, j.pass_y, -j.thickness), (r2, j.pass_y, 0.0)),  # into the distal groove
+    ]
+    for name, a, b in routes:
+        assert _free_path_volume(design, name, a, b) < 1e-6, (name, a, b)
+    # and the same path shifted out of its channel does cut material: the check can fail
+    assert _free_path_volume(design, "proximal", (0.0, j.pass_y, 20.0), (0.0, j.pass_y, 30.0)) > 1.0
+
+
+def test_fork_slot_bottom_corners_are_filleted_not_sharp():
+    design = GripperDesign()
+    j = geo.joint_layout(design)
+    knuckle = build_part(design, "knuckle", "print").link_mesh()
+    pts = np.vstack(_section_loops(knuckle, (-j.thickness / 2 + 1.0, 0, 0), (1, 0, 0)))
+    bottom = design.knuckle_length_mm - j.slot_depth
+    fillet = min(1.5, 0.35 * (j.gap_y1 - j.gap_y0))
+    for corner_y, inward in ((j.gap_y0, 1.0), (j.gap_y1, -1.0)):
+        dy = (pts[:, 1] - corner_y) * inward
+        dz = pts[:, 2] - bottom
+        on_arc = (dy > 0.05 * fillet) & (dy < 0.95 * fillet) & (dz > 0.05 * fillet) & (dz < 0.95 * fillet)
+        assert on_arc.sum() >= 3
+        assert not np.any((np.abs(dy) < 1e-6) & (np.abs(dz) < 1e-6))  # no vertex at the sharp corner
