@@ -156,12 +156,22 @@ def check_collisions(design: GripperDesign, num_angles: int = 7, resolution: str
     q2 = np.linspace(0.0, design.distal_joint_limit_deg, int(num_angles))
     hits: list[CollisionHit] = []
     pairs = [(a, b) for a, b in itertools.combinations(COLLISION_BODIES, 2) if frozenset((a, b)) not in _MOUNTED]
+    # both fingers close alike, so every pose is symmetric under the half turn about z that swaps the
+    # fingers: test one pair of each mirror-image couple and report both
+    mirror = {n: n.replace("finger_0", "finger_#").replace("finger_1", "finger_0").replace("finger_#", "finger_1")
+              for n in COLLISION_BODIES}
+    unique: list[tuple[str, str]] = []
+    seen: set[frozenset[str]] = set()
+    for a, b in pairs:
+        if frozenset((a, b)) not in seen:
+            unique.append((a, b))
+            seen.update({frozenset((a, b)), frozenset((mirror[a], mirror[b]))})
     for a1, a2 in itertools.product(q1, q2):
         q = np.radians([[a1, a2], [a1, a2]])
         poses = assemble(design, q)
         boxes = {n: _aabb(parts[INSTANCES[n]].bounds_mm, poses[n]) for n in COLLISION_BODIES}
         posed = {}
-        for a, b in pairs:
+        for a, b in unique:
             ba, bb = boxes[a], boxes[b]
             if np.any(ba[1] < bb[0]) or np.any(bb[1] < ba[0]):
                 continue
@@ -170,5 +180,7 @@ def check_collisions(design: GripperDesign, num_angles: int = 7, resolution: str
                     posed[n] = apply(parts[INSTANCES[n]].manifold, poses[n])
             vol = (posed[a] ^ posed[b]).volume()
             if vol > min_volume_mm3:
-                hits.append(CollisionHit((float(a1), float(a2)), a, b, float(vol)))
+                for x, y in dict.fromkeys([(a, b), tuple(sorted((mirror[a], mirror[b]),
+                                                                key=COLLISION_BODIES.index))]):
+                    hits.append(CollisionHit((float(a1), float(a2)), x, y, float(vol)))
     return CollisionReport(q1, q2, tuple(hits), resolution)
