@@ -240,6 +240,38 @@ def format_outcome(traj: Any) -> str:
     return f"{head}\n\n{traj.reason}" + (f"\n\n<small>{metrics}</small>" if metrics else "")
 
 
+@dataclass(frozen=True, eq=False)
+class GraspView:
+    """One planned grasp as the view shows it: the object at the origin, the gripper posed on it."""
+
+    index: int
+    object_name: str
+    object_mesh: trimesh.Trimesh
+    world_T_gripper: np.ndarray  # object frame (mm)
+    poses: dict[str, np.ndarray]  # gripper_T_instance at the grasp's final joint angles
+    contact_points_mm: np.ndarray  # (k, 3) object frame
+    contact_normals: np.ndarray  # (k, 3) inward
+    volume: float
+    epsilon: float
+    force_closure: bool
+
+
+def format_grasp(view: GraspView, pool: Any) -> str:
+    """Markdown: one grasp's quality and the pool's Q with its per-object summary."""
+    fc = "force closure" if view.force_closure else "not force-closed"
+    lines = [f"**Grasp {view.index + 1} of {len(pool)}** on {view.object_name}: {len(view.contact_points_mm)} "
+             f"contacts, {fc}; volume **{view.volume:.4g}**, epsilon **{view.epsilon:.4g}**", "",
+             f"Pool Q = Σ force-closed volumes = **{pool.total_quality():.4g}**", "",
+             "| object | grasps | force-closed | mean volume | mean epsilon | Q |", "|---|---|---|---|---|---|"]
+    lines += [f"| {r.name} | {r.num_grasps} | {100 * r.force_closed_ratio:.0f}% | {r.volume_mean:.3g} | "
+              f"{r.epsilon_mean:.3g} | {r.quality:.3g} |" for r in pool.summary()]
+    return "\n".join(lines)
+
+
+def _design_of(data: Any, fallback: GripperDesign) -> GripperDesign:
+    return design_from_mapping(data) if isinstance(data, dict) else fallback
+
+
 def format_comparison(rows: list[dict[str, str]]) -> str:
     """Markdown table of a comparison (mechanism, outcome, reason)."""
     lines = ["| mechanism | outcome | reason |", "|---|---|---|"]
@@ -296,6 +328,8 @@ class Session:
         self._runs: list[_Run] = []
         self._replay: Replay | None = None
         self._comparison: list[dict[str, str]] | None = None
+        self._pool: Any | None = None
+        self._pool_objects: dict[str, Any] = {}
         self._layout: OrderedDict[tuple[GripperDesign, str | None, str], Layout] = OrderedDict()
 
     # ------------------------------------------------------------ design and history
@@ -641,6 +675,65 @@ class Session:
             raise StudioError("nothing to download yet: run a simulation first")
         with tempfile.TemporaryDirectory() as tmp:
             return traj.save(Path(tmp) / "trajectory.npz").read_bytes()
+
+    # ------------------------------------------------------------ grasp quality
+
+    def plan_grasps(self, num_grasps: int = 42, *, library: bool = False, seed: int = 0,
+                    progress: Callable[[float], None] | None = None, cancel: CancelFn | None = None) -> Any:
+        """Plan grasps with the object-slicing planner and score them (volume, epsilon, Q).
+
+        Args:
+            num_grasps: grasps per object (the paper: 760 over 18 objects, about 42 each).
+            library: plan over every library object (the paper's pool) instead of the current one.
+            seed: the planner's seed.
+            progress: called with the fraction done; cancel: polled between objects.
+
+        Returns:
+            The GraspPool (studio.grasp.pool), also kept as `pool` for browsing.
+        """
+        from studio.grasp.planner import plan_grasps
+        from studio.grasp.pool import GraspPool
+
+        objs = self._library_objects() if library else [self._require_object("plan grasps")]
+        grasps, names = [], []
+        for i, obj in enumerate(objs):
+            self.check_cancel(cancel, "grasp planning")
+            grasps.extend(plan_grasps(self._design, obj, num_grasps=num_grasps, seed=seed))
+            names.append(obj.name)
+            if progress is not None:
+                progress((i + 1) / len(objs))
+        self._pool_objects = {o.name: o for o in objs}
+        self._pool = GraspPool.from_grasps(grasps, names, {"design": self._design.to_dict(), "seed": seed})
+        return self._pool
+
+    def _library_objects(self) -> list[Any]:
+        from objects.library import list_objects
+
+        return list_objects()
+
+    @property
+    def pool(self) -> Any | None:
+        """The last planned GraspPool (None before planning)."""
+        return self._pool
+
+    def grasp_view(self, index: int) -> GraspView:
+        """What the 3-D view shows for grasp `index` of the pool (object frame = world, mm)."""
+        pool = self._pool
+        if pool is None or len(pool) == 0:
+            raise StudioError("no grasps to show: plan grasps first")
+        if not 0 <= index < len(pool):
+            raise StudioError(f"grasp {index} does not exist; allowed: 0 to {len(pool) - 1}")
+        design = _design_of(pool.metadata.get("design"), self._design)
+        name = pool.object_names[pool.object_index[index]]
+        k = int(pool.num_contacts[index])
+        return GraspView(
+            index=index, object_name=name, object_mesh=self._pool_objects[name].mesh,
+            world_T_gripper=np.asarray(pool.object_T_gripper[index]),
+            poses=assemble(design, pool.q_final_rad[index]),
+            contact_points_mm=np.asarray(pool.contact_points_mm[index, :k]),
+            contact_normals=np.asarray(pool.contact_normals[index, :k]),
+            volume=float(pool.volume[index]), epsilon=float(pool.epsilon[index]),
+            force_closure=bool(pool.force_closure[index]))
 
     # ------------------------------------------------------------ readouts
 

@@ -361,3 +361,28 @@ def test_compare_replays_every_mechanism_side_by_side_with_the_outcome_table(app
         assert f"{mech}/object" in tab.view.replay.nodes
     xs = sorted(float(tab.view.replay.nodes[f"{m}/palm"].position[0]) for m in ("movable_pulley", "coupled"))
     assert xs[1] - xs[0] > 0.1  # side by side, not on top of each other
+
+
+def test_planning_grasps_shows_each_grasp_with_its_volume_epsilon_and_the_pool_q(app, client):
+    tab = _tab(app)
+    client.set_value("Object", "tennis_ball")
+    client.wait_for(lambda: tab.session.object_name == "tennis_ball", timeout=30)
+    client.set_value("Grasps per object", 8)
+    client.wait_for(lambda: tab.grasps_per_object.value == 8)
+    client.click("Plan grasps on this object")
+    client.wait_for(lambda: tab.session.pool is not None, timeout=60)
+    tab.worker.wait_idle()
+    pool = tab.session.pool
+    assert 0 < len(pool) <= 8
+    assert f"{pool.total_quality():.4g}" in tab.grasp_info.content
+    assert f"{pool.volume[0]:.4g}" in tab.grasp_info.content
+    client.wait_for(lambda: client.find("PointCloudMessage", name="/grasp/contacts"))
+    if len(pool) > 1:
+        client.set_value("Grasp", 2)
+        client.wait_for(lambda: f"Grasp 2 of {len(pool)}" in tab.grasp_info.content, timeout=30)
+        frame = tab.view.gripper_frame
+        assert np.allclose(frame.position, pool.object_T_gripper[1][:3, 3] / 1000, atol=1e-6)
+    client.set_value(SLIDER, 62.0)  # editing goes back to the design layout
+    client.wait_for(lambda: tab.session.design.proximal_length_mm == 62.0)
+    tab.worker.wait_idle()
+    assert not tab._grasp_mode

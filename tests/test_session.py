@@ -280,3 +280,22 @@ def test_the_3mf_and_urdf_exports_are_non_empty_files(session, export):
     if export == "export_urdf_zip":
         with zipfile.ZipFile(io.BytesIO(data)) as zf:
             assert "gripper_urdf/gripper.urdf" in zf.namelist()
+
+
+def test_planned_grasps_form_a_pool_whose_q_sums_the_force_closed_volumes(session):
+    session.select_object("tennis_ball")
+    pool = session.plan_grasps(6)
+    assert len(pool) > 0
+    assert pool.total_quality() == pytest.approx(float(pool.volume[pool.force_closure].sum()))
+    view = session.grasp_view(0)
+    assert view.object_name == "tennis_ball" and set(view.poses) == set(session.instances)
+    assert len(view.contact_points_mm) == int(pool.num_contacts[0])
+    with pytest.raises(StudioError, match="does not exist"):
+        session.grasp_view(len(pool))
+
+
+def test_the_library_pool_covers_every_library_object(session):
+    from objects.library import object_names
+
+    pool = session.plan_grasps(1, library=True)
+    assert list(pool.object_names) == object_names()

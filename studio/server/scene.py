@@ -124,6 +124,7 @@ class StudioView:
         self.object_node: viser.MeshHandle | None = None
         self._object_mesh_id: int | None = None
         self.design_visible = True
+        self._grasp_nodes: list[Any] = []
 
     def set_layout(self, world_T_gripper_mm: np.ndarray, object_mesh: trimesh.Trimesh | None,
                    world_T_object_mm: np.ndarray | None) -> None:
@@ -159,3 +160,25 @@ class StudioView:
         if self.object_node is not None:
             self.object_node.visible = visible
         self.replay.set_visible(not visible)
+
+    def show_grasp(self, world_T_gripper_mm: np.ndarray, poses_mm: Mapping[str, np.ndarray],
+                   object_mesh: trimesh.Trimesh, contacts_mm: np.ndarray, normals: np.ndarray) -> None:
+        """A planned grasp: the object at the origin, the gripper on it, contacts and their normals."""
+        self.show_design(True)
+        self.set_layout(world_T_gripper_mm, object_mesh, np.eye(4))
+        self.gripper.set_poses(poses_mm)
+        pts = np.asarray(contacts_mm, dtype=np.float32).reshape(-1, 3) * np.float32(MM_TO_M)
+        tips = pts + np.asarray(normals, dtype=np.float32).reshape(-1, 3) * np.float32(0.02)
+        self.clear_grasp()
+        if len(pts):
+            self._grasp_nodes = [
+                self.scene.add_point_cloud("/grasp/contacts", pts, colors=(220, 30, 60), point_size=0.006,
+                                           point_shape="circle"),
+                self.scene.add_line_segments("/grasp/normals", np.stack([pts, tips], axis=1),
+                                             colors=(220, 30, 60), thickness=0.0015),
+            ]
+
+    def clear_grasp(self) -> None:
+        for node in self._grasp_nodes:
+            node.remove()
+        self._grasp_nodes = []

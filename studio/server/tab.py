@@ -30,6 +30,7 @@ from studio.session import (
     DesignStore,
     Session,
     format_comparison,
+    format_grasp,
     format_outcome,
     trajectory_series,
 )
@@ -86,6 +87,7 @@ class StudioTab:
         self._settle_timer: threading.Timer | None = None
         self._closed = False
         self._cancel = threading.Event()
+        self._grasp_mode = False
         self.view = StudioView(client.scene)
         self._build_gui()
         for notice in self.session.notices:
@@ -113,8 +115,24 @@ class StudioTab:
             self.collisions = gui.add_markdown("")
         with tabs.add_tab("Simulate", viser.Icon.PLAYER_PLAY):
             self._build_simulate(gui)
+        with tabs.add_tab("Grasps", viser.Icon.HAND_GRAB):
+            self._build_grasps(gui)
         with tabs.add_tab("Files", viser.Icon.DOWNLOAD):
             self._build_files(gui)
+
+    def _build_grasps(self, gui: viser.GuiApi) -> None:
+        self.grasps_per_object: Any = gui.add_slider("Grasps per object", min=1, max=100, step=1, initial_value=42)
+        self.plan_button = gui.add_button("Plan grasps on this object", icon=viser.Icon.HAND_GRAB)
+        self.plan_button.on_click(lambda _e: self._start_job("plan", lambda: self._plan(False)))
+        self.pool_button = gui.add_button("Plan the library pool", icon=viser.Icon.DATABASE,
+                                          hint="every library object (the paper's pool: 760 grasps over 18)")
+        self.pool_button.on_click(lambda _e: self._start_job("plan", lambda: self._plan(True)))
+        self.grasp_progress: Any = gui.add_progress_bar(0.0, animated=True, visible=False)
+        self.grasp_index: Any = gui.add_slider("Grasp", min=1, max=2, step=1, initial_value=1, disabled=True)
+        self.grasp_index.on_update(lambda _e: self._submit("grasp", self._show_grasp))
+        back = gui.add_button("Show the design", icon=viser.Icon.PENCIL)
+        back.on_click(lambda _e: self._submit("object", self._show_layout))
+        self.grasp_info = gui.add_markdown("*Plan grasps to see each grasp's volume and epsilon and the pool's Q.*")
 
     def _build_simulate(self, gui: viser.GuiApi) -> None:
         with gui.add_folder("Object"):
@@ -217,6 +235,8 @@ class StudioTab:
         self.stats.edits_applied += 1
         if not self.view.design_visible:
             self.player.show_design()
+        if self._grasp_mode:
+            self._show_layout()
         self._rebuild("draft")
         if since is not None:
             self.stats.latencies.append((since, time.perf_counter()))
@@ -267,9 +287,13 @@ class StudioTab:
 
     def _show_layout(self) -> None:
         layout = self.session.layout()
-        with self.client.atomic():
-            self.view.set_layout(layout.world_T_gripper, layout.object_mesh, layout.world_T_object)
+        poses = self.session.preview_poses(self.preview.value)
         self.player.show_design()
+        with self.client.atomic():
+            self.view.clear_grasp()
+            self.view.set_layout(layout.world_T_gripper, layout.object_mesh, layout.world_T_object)
+            self.view.gripper.set_poses(poses)
+        self._grasp_mode = False
 
     def _on_object_upload(self, event: Any) -> None:
         upload = event.target.value
@@ -286,24 +310,61 @@ class StudioTab:
         self.notify(f"Imported {filename}", "; ".join(messages) or "the mesh imported as it was",
                     color="green")
 
+    def _plan(self, library: bool) -> None:
+        n = int(self.grasps_per_object.value)
+        pool = self._run_with_progress(
+            "planning grasps", lambda progress, cancel: self.session.plan_grasps(
+                n, library=library, progress=progress, cancel=cancel),
+            buttons=(self.plan_button, self.pool_button), bar=self.grasp_progress, text=self.grasp_info)
+        if len(pool) == 0:
+            self.grasp_info.content = "No feasible grasp: the object does not fit this gripper's aperture."
+            self.grasp_index.disabled = True
+            return
+        self.grasp_index.max = max(len(pool), 2)
+        self.grasp_index.disabled = False
+        if self.grasp_index.value != 1:
+            self.grasp_index.value = 1  # queues a "grasp" job
+        else:
+            self._show_grasp()
+        self.notify("Grasps planned", f"{len(pool)} grasps, Q = {pool.total_quality():.4g}", color="green")
+
+    def _show_grasp(self) -> None:
+        pool = self.session.pool
+        if pool is None or len(pool) == 0:
+            return
+        index = min(int(self.grasp_index.value), len(pool)) - 1
+        g = self.session.grasp_view(index)
+        self.player.show_design()
+        with self.client.atomic():
+            self.view.show_grasp(g.world_T_gripper, g.poses, g.object_mesh, g.contact_points_mm, g.contact_normals)
+        self._grasp_mode = True
+        self.grasp_info.content = format_grasp(g, pool)
+
     def _start_job(self, key: str, fn: Callable[[], None]) -> None:
         self._cancel.clear()
         self._submit(key, fn)
 
-    def _run_with_progress(self, what: str, job: Callable[[Callable[[float], None], Callable[[], bool]], Any]) -> Any:
-        self.simulate_button.disabled = self.compare_button.disabled = True
+    def _run_with_progress(self, what: str, job: Callable[[Callable[[float], None], Callable[[], bool]], Any],
+                           *, buttons: tuple[Any, ...] | None = None, bar: Any = None, text: Any = None) -> Any:
+        """Run a long Session job with its buttons disabled, a progress bar and the Cancel button."""
+        buttons = buttons if buttons is not None else (self.simulate_button, self.compare_button)
+        bar = bar if bar is not None else self.progress
+        text = text if text is not None else self.outcome
+        for b in buttons:
+            b.disabled = True
         self.cancel_button.disabled = False
-        self.progress.value = 0.0
-        self.progress.visible = True
-        self.outcome.content = f"*{what}…*"
+        bar.value = 0.0
+        bar.visible = True
+        text.content = f"*{what}…*"
         try:
-            return job(lambda f: setattr(self.progress, "value", round(100.0 * f, 1)), self._cancel.is_set)
+            return job(lambda f: setattr(bar, "value", round(100.0 * f, 1)), self._cancel.is_set)
         except StudioError:
-            self.outcome.content = ""
+            text.content = ""
             raise
         finally:
-            self.progress.visible = False
-            self.simulate_button.disabled = self.compare_button.disabled = False
+            bar.visible = False
+            for b in buttons:
+                b.disabled = False
             self.cancel_button.disabled = True
 
     def _simulate(self) -> None:
