@@ -103,3 +103,25 @@ def test_short_fingers_with_small_limits_never_collide():
     report = check_collisions(design, num_angles=3)
     assert not report.collides, report.message()
     assert report.message().startswith("no collisions")
+
+
+@pytest.mark.parametrize("design", [
+    GripperDesign(),
+    GripperDesign(knuckle_length_mm=25.0, link_thickness_mm=26.0, spool_radius_mm=9.0, proximal_joint_limit_deg=120.0),
+])
+def test_carriage_slides_its_full_travel_and_spool_turns_without_touching_knuckle_or_palm(design):
+    from cad.primitive import apply
+
+    parts = build_parts(design, "draft")
+    travel = geo.drive(design).travel_mm
+    for u, s in ((0.0, 0.0), (0.5 * travel, 1.0), (travel, 2.5)):
+        poses = assemble(design, np.zeros((2, 2)), carriage_mm=[u, u], spool_rad=[s, s])
+        posed = {n: apply(parts[INSTANCES[n]].manifold, poses[n]) for n in poses}
+        for i in (0, 1):
+            for moving in (f"finger_{i}_carriage", f"finger_{i}_spool"):
+                for fixed in ("palm", f"finger_{i}_knuckle"):
+                    assert (posed[moving] ^ posed[fixed]).volume() < 1e-6, (moving, fixed, u)
+    # the check is not vacuous: a carriage pulled past its travel runs into the channel floor
+    poses = assemble(design, np.zeros((2, 2)), carriage_mm=[travel + 5.0, 0.0])
+    carriage = apply(parts["carriage"].manifold, poses["finger_0_carriage"])
+    assert (carriage ^ apply(parts["palm"].manifold, poses["palm"])).volume() > 1.0
