@@ -20,7 +20,7 @@ from studio.design import MECHANISMS, GripperDesign, write_atomic
 from studio.errors import SimulationError, StudioError
 
 COLUMNS = ("object", "mass_g", "mechanism", "trial", "approach", "seed", "outcome", "reason", "first_contact",
-           "squeeze_n", "slip_mm", "displacement_mm", "sim_s", "error")
+           "squeeze_n", "slip_mm", "displacement_mm", "limit_violation_rad", "sim_s", "error")
 
 
 @dataclass(frozen=True)
@@ -59,6 +59,7 @@ def run_cell(cell: Cell) -> dict[str, Any]:
         squeeze_n=round(m.get("squeeze_n_finger_0", 0.0) + m.get("squeeze_n_finger_1", 0.0), 2),
         slip_mm=round(m["slip_mm"], 2) if "slip_mm" in m else "",
         displacement_mm=round(m.get("displacement_mm", float("nan")), 2),
+        limit_violation_rad=round(float(traj.metadata["max_joint_limit_violation_rad"]), 3),
         sim_s=round(float(traj.t_s[-1]), 2), error="")
     return row
 

@@ -150,6 +150,9 @@ class Scene:
                 self.link_role[links[f"finger_{i}_{_LINKS[j]}"]] = (i, j)
             self.palm_links.add(links[f"finger_{i}_knuckle"])
             self.drive_joints += [joints[f"finger_{i}_carriage_joint"], joints[f"finger_{i}_spool_joint"]]
+        lo, hi = limits[self.drive_joints[0]]
+        # the carriage slot's travel (the URDF limit); the tendon state itself is never clipped
+        self._carriage_range = (lo, hi) if hi > lo else (0.0, math.inf)
         self.joint_upper = [limits[j][1] for j in self.finger_joints]
         if gripper_pose is None:
             self._clear_the_table(g)
@@ -306,8 +309,9 @@ class Scene:
     def _show_drive_joints(self) -> None:
         """Pose the carriage and spool joints from the tendon state (they carry no load in the model)."""
         targets = []
+        lo, hi = self._carriage_range
         for d in self.drives:
-            targets += [max(d.carriage_mm(), 0.0) * 1e-3, d.state.angle_rad]
+            targets += [min(max(d.carriage_mm() * 1e-3, lo), hi), d.state.angle_rad]
         self.world.reset_joints(self.gripper_id, self.drive_joints, targets)
 
     def _check_divergence(self) -> None:

@@ -9,6 +9,7 @@ range over rounds, the time per physics step, and the setup cost (URDF load, obj
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 
@@ -18,11 +19,13 @@ from studio.sim import trial as sim_trial
 from studio.sim import world as sim_world
 
 
-def one_round(design: GripperDesign, obj: object, sim_seconds: float, iterations: int) -> tuple[float, float, int]:
-    """(setup wall s, physics wall s, physics steps) of one truncated close+lift."""
+def one_round(design: GripperDesign, obj: object, sim_seconds: float,
+              iterations: int) -> tuple[float, float, float, int]:
+    """(setup wall s, physics wall s, physics CPU s, physics steps) of one truncated close+lift."""
     t0 = time.perf_counter()
     scene = sim_trial.Scene(design, obj, seed=0, solver_iterations=iterations)
     t1 = time.perf_counter()
+    c1 = time.process_time()
     try:
         sim_trial._close(scene, None, None)
         remaining = sim_seconds - scene.t
@@ -39,7 +42,7 @@ def one_round(design: GripperDesign, obj: object, sim_seconds: float, iterations
             scene.on_step = mount
             scene.run(remaining)
         t2 = time.perf_counter()
-        return t1 - t0, t2 - t1, scene.steps
+        return t1 - t0, t2 - t1, time.process_time() - c1, scene.steps
     finally:
         scene.close_world()
 
@@ -53,17 +56,20 @@ def main() -> None:
     args = ap.parse_args()
     design, obj = GripperDesign(), get_object(args.object)
     one_round(design, obj, 0.2, args.solver_iterations)  # warm caches: URDF file, object hulls
-    setups, walls, steps = [], [], 0
+    setups, walls, cpus, steps = [], [], [], 0
     for _ in range(args.rounds):
-        s, w, steps = one_round(design, obj, args.seconds, args.solver_iterations)
+        s, w, cpu, steps = one_round(design, obj, args.seconds, args.solver_iterations)
         setups.append(s)
         walls.append(w)
+        cpus.append(cpu)
     med = statistics.median(walls)
+    cpu_med = statistics.median(cpus)
     print(f"close+lift {args.seconds:.1f} s of {args.object}, dt {sim_world.TIME_STEP_S * 1e3:g} ms, "
           f"{args.solver_iterations} solver iterations, {args.rounds} rounds")
     print(f"  physics wall {med:.3f} s (min {min(walls):.3f}, max {max(walls):.3f}) for {steps} steps: "
           f"{med / steps * 1e6:.0f} us/step")
-    print(f"  real-time factor {args.seconds / med:.1f}x (best {args.seconds / min(walls):.1f}x)")
+    print(f"  real-time factor {args.seconds / med:.1f}x wall (best {args.seconds / min(walls):.1f}x); "
+          f"{args.seconds / cpu_med:.1f}x per CPU-second of this process (machine load: {os.getloadavg()[0]:.1f})")
     print(f"  scene setup {statistics.median(setups) * 1e3:.0f} ms (URDF load, object, constraints)")
 
 
