@@ -102,7 +102,7 @@ class _Arm:
 
 def run_pick_place(design: GripperDesign, obj: Any, *, mechanism: str | None = None, seed: int = 0,
                    progress: Callable[[float], None] | None = None,
-                   cancel: Callable[[], bool] | None = None) -> Trajectory:
+                   cancel: Callable[[], bool] | None = None, solver_iterations: int | None = None) -> Trajectory:
     """Approach, grasp (motor to stall), lift, carry 300 mm, put down, release, retreat.
 
     Outcome: "placed" (resting on the table within PLACE_TOLERANCE_M of the target and off the
@@ -113,7 +113,8 @@ def run_pick_place(design: GripperDesign, obj: Any, *, mechanism: str | None = N
     grasp = np.array(rng_layout.palm_position_m)
     above = grasp + (0.0, 0.0, APPROACH_HEIGHT_M)
     scene = Scene(design, obj, mechanism=mechanism, seed=seed, object_xy_m=PICK_XY_M,
-                  gripper_pose=(above, DOWN_WXYZ))
+                  gripper_pose=(above, DOWN_WXYZ),
+                  solver_iterations=pbw.SOLVER_ITERATIONS if solver_iterations is None else solver_iterations)
     try:
         arm = _Arm(scene)
         arm.reset(above)

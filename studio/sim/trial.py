@@ -550,7 +550,7 @@ def _lift(scene: Scene, progress: ProgressFn | None, cancel: CancelFn | None) ->
 
 def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanism: str | None = None,
               seed: int = 0, progress: ProgressFn | None = None, cancel: CancelFn | None = None,
-              approach: str = "top") -> Trajectory:
+              approach: str = "top", solver_iterations: int | None = None) -> Trajectory:
     """Simulate one trial of a design on an object and return its recorded Trajectory.
 
     Args:
@@ -565,6 +565,9 @@ def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanis
         approach: "top" (gripper pointing down, elongated objects laid on their side) or "side"
             (upright object, gripper horizontal, palm next to it: a power grasp from the side);
             close and lift only.
+        solver_iterations: override the recipe's 50 constraint-solver iterations. Measured: 20
+            halves the cost but let a lift diverge (a distal joint 0.37 rad past its stop), so only
+            for batch work that has checked its outcomes against the recipe.
 
     Raises:
         SimulationError: the physics diverged or the scene could not be built.
@@ -577,8 +580,12 @@ def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanis
 
         if approach != "top":
             raise SimulationError(f"pick_place approaches from the top only, not {approach!r}")
-        return run_pick_place(design, obj, mechanism=mechanism, seed=seed, progress=progress, cancel=cancel)
-    scene = Scene(design, obj, mechanism=mechanism, seed=seed, approach=approach)
+        return run_pick_place(design, obj, mechanism=mechanism, seed=seed, progress=progress, cancel=cancel,
+                              solver_iterations=solver_iterations)
+    its = pbw.SOLVER_ITERATIONS if solver_iterations is None else int(solver_iterations)
+    if its < 1:
+        raise SimulationError(f"solver_iterations={its} must be at least 1")
+    scene = Scene(design, obj, mechanism=mechanism, seed=seed, approach=approach, solver_iterations=its)
     try:
         p_close = _progress_slice(progress, 0.0, 0.5 if trial == "lift" else 1.0)
         outcome, reason, metrics = _close(scene, p_close, cancel)
