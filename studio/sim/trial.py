@@ -91,8 +91,12 @@ class Scene:
         obj: a HouseholdObject (library or imported), or None for free-air trials.
         mechanism: tendon network (default: the design's).
         seed: seeds the object's placement jitter and the sensor noise.
-        gripper_pose: (position_m, wxyz) of the palm frame; default above the object, pointing down.
+        gripper_pose: (position_m, wxyz) of the palm frame; default from `start_layout`.
+        object_xy_m: where the object's footprint centre goes on the table.
         jitter: whether to jitter the object's placement.
+        approach: "top" or "side" (see `studio.sim.layout.start_layout`).
+        time_step_s: physics step (the recipe: 1 ms).
+        solver_iterations: constraint-solver iterations (the recipe: 50).
     """
 
     def __init__(self, design: GripperDesign, obj: Any | None, *, mechanism: str | None = None, seed: int = 0,
