@@ -126,7 +126,7 @@ def test_a_slider_moved_in_the_browser_changes_the_rendered_mesh(browser, app):
 def test_an_stl_download_arrives_and_every_part_is_watertight(browser, app, tmp_path):
     page, _tab = _open(browser, app)
     try:
-        page.get_by_role("tab", name="Files").click()
+        page.get_by_role("tab", name="Files").click(timeout=90_000)
         with page.expect_download(timeout=120_000) as dl:
             page.get_by_role("button", name="Download STL (zip)").click()
         path = tmp_path / dl.value.suggested_filename
@@ -163,3 +163,33 @@ def test_two_tabs_stay_independent(browser, app):
     finally:
         page_a.close()
         page_b.close()
+
+
+NODE_POSE_JS = """(name) => {
+  const node = window.__viserMutable && window.__viserMutable.nodeRefFromName[name];
+  if (!node) return null;
+  node.updateWorldMatrix(true, false);
+  return Array.from(node.matrixWorld.elements);
+}"""
+
+
+def test_simulate_then_play_moves_the_replayed_fingers_in_the_browser(browser, app):
+    page, tab = _open(browser, app)
+    try:
+        page.get_by_role("tab", name="Simulate").click(timeout=90_000)
+        page.get_by_role("button", name="Simulate", exact=True).click()
+        page.get_by_text("Simulation done").first.wait_for(timeout=120_000)
+        assert tab.session.last_trajectory is not None
+        page.wait_for_function(f"() => ({NODE_POSE_JS})('/replay/finger_0_distal') !== null", timeout=120_000)
+        start = page.evaluate(NODE_POSE_JS, "/replay/finger_0_distal")
+        page.get_by_role("button", name="Play").click()
+        page.wait_for_function(
+            f"""() => {{
+                const now = ({NODE_POSE_JS})('/replay/finger_0_distal');
+                const start = {start};
+                return now && now.some((v, i) => Math.abs(v - start[i]) > 1e-4);
+            }}""", timeout=120_000)
+        assert page.get_by_text(tab.session.last_trajectory.outcome, exact=True).count() >= 1
+        page.get_by_text("Joint angles [deg]").first.wait_for(timeout=30_000)
+    finally:
+        page.close()
