@@ -268,6 +268,16 @@ def format_grasp(view: GraspView, pool: Any) -> str:
     return "\n".join(lines)
 
 
+def format_optimum(result: Any) -> str:
+    """Markdown: the best link lengths and Q of an annealing run, beside the seed's."""
+    rows = ["| field | seed | best |", "|---|---|---|"]
+    for name in result.fields:
+        seed, best = getattr(result.seed_design, name), getattr(result.best_design, name)
+        rows.append(f"| {name} | {seed:.1f} | **{best:.1f}** |")
+    return (f"Best Q **{result.best_quality:.4g}** (seed {result.seed_quality:.4g}) after {result.iterations} "
+            f"iterations, {result.num_evaluations} evaluations in {result.seconds:.1f} s.\n\n" + "\n".join(rows))
+
+
 def _design_of(data: Any, fallback: GripperDesign) -> GripperDesign:
     return design_from_mapping(data) if isinstance(data, dict) else fallback
 
@@ -329,6 +339,7 @@ class Session:
         self._replay: Replay | None = None
         self._comparison: list[dict[str, str]] | None = None
         self._pool: Any | None = None
+        self._optimum: Any | None = None
         self._pool_objects: dict[str, Any] = {}
         self._layout: OrderedDict[tuple[GripperDesign, str | None, str], Layout] = OrderedDict()
 
@@ -734,6 +745,46 @@ class Session:
             contact_normals=np.asarray(pool.contact_normals[index, :k]),
             volume=float(pool.volume[index]), epsilon=float(pool.epsilon[index]),
             force_closure=bool(pool.force_closure[index]))
+
+    # ------------------------------------------------------------ optimisation
+
+    def optimise(self, iterations: int = 20, *, library: bool = False, per_object: int = 10, seed: int = 0,
+                 progress: Callable[[Any], None] | None = None, cancel: CancelFn | None = None) -> Any:
+        """Simulated annealing of the link lengths (studio.optimise.anneal), maximising the pool's Q.
+
+        Args:
+            iterations: proposals after the seed (the paper: 200).
+            library: optimise over every library object (the paper) instead of the current one.
+            per_object: grasps planned per object and candidate.
+            seed: proposals, acceptance draws and the planner.
+            progress: called with each AnnealStep as it completes.
+            cancel: polled before each candidate; True raises JobCancelled.
+
+        Returns:
+            The AnnealResult (kept as `optimum`; `use_optimum()` applies its best design).
+        """
+        from studio.optimise import anneal
+
+        if library:
+            objects: Any = "all"
+        else:
+            obj = self._require_object("optimise")
+            if obj.name in self._uploaded:
+                raise StudioError("the optimiser plans on library objects; choose one of the library's objects")
+            objects = [obj.name]
+        self._optimum = anneal(self._design, objects, iterations, seed, per_object=per_object, progress=progress,
+                               cancel=cancel)
+        return self._optimum
+
+    @property
+    def optimum(self) -> Any | None:
+        return self._optimum
+
+    def use_optimum(self) -> Change:
+        """Apply the last optimisation's best design (an undo step)."""
+        if self._optimum is None:
+            raise StudioError("nothing to apply: run the optimiser first")
+        return self.set_design(self._optimum.best_design)
 
     # ------------------------------------------------------------ readouts
 

@@ -386,3 +386,42 @@ def test_planning_grasps_shows_each_grasp_with_its_volume_epsilon_and_the_pool_q
     client.wait_for(lambda: tab.session.design.proximal_length_mm == 62.0)
     tab.worker.wait_idle()
     assert not tab._grasp_mode
+
+
+def test_the_optimiser_runs_with_a_convergence_plot_and_its_best_design_can_be_applied(app, client):
+    tab = _tab(app)
+    client.set_value("Object", "tennis_ball")
+    client.wait_for(lambda: tab.session.object_name == "tennis_ball", timeout=30)
+    client.set_value("Iterations", 3)
+    client.set_value("Grasps per object and candidate", 4)
+    client.wait_for(lambda: tab.opt_iterations.value == 3 and tab.opt_grasps.value == 4)
+    client.click("Optimise link lengths")
+    client.wait_for(lambda: tab.session.optimum is not None, timeout=120)
+    tab.worker.wait_idle()
+    result = tab.session.optimum
+    x, best, _candidate = tab.opt_plot.data
+    assert len(x) == result.iterations + 1 and best[-1] == pytest.approx(result.best_quality)
+    assert f"{result.best_quality:.4g}" in tab.opt_info.content
+    client.click("Use the best design")
+    client.wait_for(lambda: tab.session.design == result.best_design, timeout=30)
+    tab.worker.wait_idle()
+    assert tab.fields["proximal_length_mm"].value == result.best_design.proximal_length_mm
+
+
+def test_a_server_restart_brings_the_last_design_back(tmp_path):
+    first = StudioApp(port=0, designs_dir=tmp_path, settle_s=0.1)
+    c = HeadlessClient(first.port)
+    try:
+        tab = _tab(first)
+        c.set_value(SLIDER, 49.5)
+        _settled(tab)
+    finally:
+        c.close()
+        first.stop()
+    second = StudioApp(port=0, designs_dir=tmp_path)
+    c = HeadlessClient(second.port)
+    try:
+        assert c.gui(SLIDER)["value"] == 49.5
+    finally:
+        c.close()
+        second.stop()

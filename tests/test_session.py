@@ -299,3 +299,15 @@ def test_the_library_pool_covers_every_library_object(session):
 
     pool = session.plan_grasps(1, library=True)
     assert list(pool.object_names) == object_names()
+
+
+def test_the_optimum_of_an_annealing_run_is_applied_as_one_undo_step(session):
+    session.select_object("tennis_ball")
+    with pytest.raises(StudioError, match="optimiser first"):
+        session.use_optimum()
+    result = session.optimise(2, per_object=3)
+    assert len(result.history) == 3
+    session.use_optimum()
+    assert session.design == result.best_design
+    session.undo()
+    assert session.design == GripperDesign()

@@ -42,7 +42,7 @@ class StudioApp:
         self.server.scene.set_up_direction("+z")
         self.server.initial_camera.position = (0.17, -0.27, 0.21)
         self.server.initial_camera.look_at = (0.0, 0.0, 0.075)
-        self.server.scene.add_grid("/table", width=0.6, height=0.6, cell_size=0.02, plane="xy")
+        self.server.scene.add_grid("/table", width=1.4, height=0.6, cell_size=0.02, plane="xy")
         self.tabs: dict[int, StudioTab] = {}
         self._tabs_lock = threading.Lock()
         self.server.on_client_connect(self._connect)

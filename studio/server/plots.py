@@ -58,7 +58,7 @@ class TrajectoryPlots:
                     data, series=tuple(cfg),
                     scales={"x": {"time": False, "range": (float(t_s[0]), float(t_s[-1]))},
                             "y": {"range": yr}},
-                    axes=({"label": "time [s]"}, {"label": title}),
+                    axes=({"label": "time [s]"}, {}),
                     title=title, height=170)
 
     def _assemble(self, title: str, t: float | None) -> tuple[np.ndarray, ...]:

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
 import viser
 
 from studio.errors import DesignError, JobCancelled, StudioError
@@ -31,6 +32,7 @@ from studio.session import (
     Session,
     format_comparison,
     format_grasp,
+    format_optimum,
     format_outcome,
     trajectory_series,
 )
@@ -117,8 +119,31 @@ class StudioTab:
             self._build_simulate(gui)
         with tabs.add_tab("Grasps", viser.Icon.HAND_GRAB):
             self._build_grasps(gui)
+        with tabs.add_tab("Optimise", viser.Icon.CHART_LINE):
+            self._build_optimise(gui)
         with tabs.add_tab("Files", viser.Icon.DOWNLOAD):
             self._build_files(gui)
+
+    def _build_optimise(self, gui: viser.GuiApi) -> None:
+        self.opt_iterations: Any = gui.add_slider("Iterations", min=1, max=200, step=1, initial_value=20,
+                                                  hint="proposals after the seed (the paper: 200)")
+        self.opt_scope: Any = gui.add_dropdown("Objects", ("this object", "the library"), initial_value="this object")
+        self.opt_grasps: Any = gui.add_slider("Grasps per object and candidate", min=1, max=42, step=1,
+                                              initial_value=10)
+        self.opt_button = gui.add_button("Optimise link lengths", icon=viser.Icon.CHART_LINE, color="orange")
+        self.opt_button.on_click(lambda _e: self._start_job("optimise", self._optimise))
+        self.opt_progress: Any = gui.add_progress_bar(0.0, animated=True, visible=False)
+        self.opt_plot: Any = gui.add_uplot(
+            (np.zeros(1), np.zeros(1), np.zeros(1)),
+            series=({"label": "iteration"}, {"label": "best Q", "stroke": "#e8743b", "width": 2},
+                    {"label": "candidate Q", "stroke": "#3b7dd8", "width": 1}),
+            scales={"x": {"time": False}}, axes=({"label": "iteration"}, {}), title="Convergence", height=180,
+            visible=False)
+        self.opt_info = gui.add_markdown("*Simulated annealing of knuckle, proximal and distal length "
+                                         "(paper §III-B), maximising Q over the grasp pool.*")
+        self.opt_use = gui.add_button("Use the best design", icon=viser.Icon.CHECK, disabled=True)
+        self.opt_use.on_click(lambda _e: self._submit(
+            "history", lambda: self._after_design_change(self.session.use_optimum(), "Use the best design")))
 
     def _build_grasps(self, gui: viser.GuiApi) -> None:
         self.grasps_per_object: Any = gui.add_slider("Grasps per object", min=1, max=100, step=1, initial_value=42)
@@ -309,6 +334,27 @@ class StudioTab:
         self.object_choice.value = self.session.object_name  # queues an "object" job: shows the layout
         self.notify(f"Imported {filename}", "; ".join(messages) or "the mesh imported as it was",
                     color="green")
+
+    def _optimise(self) -> None:
+        history: list[Any] = []
+
+        def step(st: Any) -> None:
+            history.append(st)
+            self.opt_progress.value = round(100.0 * (st.iteration + 1) / (st.iterations + 1), 1)
+            it = np.array([h.iteration for h in history], dtype=float)
+            self.opt_plot.data = (it, np.array([h.best_quality for h in history]),
+                                  np.array([h.quality for h in history]))
+            self.opt_plot.visible = True
+
+        library = self.opt_scope.value == "the library"
+        result = self._run_with_progress(
+            "optimising", lambda _p, cancel: self.session.optimise(
+                int(self.opt_iterations.value), library=library, per_object=int(self.opt_grasps.value),
+                progress=step, cancel=cancel),
+            buttons=(self.opt_button,), bar=self.opt_progress, text=self.opt_info)
+        self.opt_info.content = format_optimum(result)
+        self.opt_use.disabled = False
+        self.notify("Optimisation done", f"best Q {result.best_quality:.4g}", color="green")
 
     def _plan(self, library: bool) -> None:
         n = int(self.grasps_per_object.value)
