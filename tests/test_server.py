@@ -425,3 +425,12 @@ def test_a_server_restart_brings_the_last_design_back(tmp_path):
     finally:
         c.close()
         second.stop()
+
+
+def test_the_help_tab_explains_every_tab(app, client):
+    _tab(app)
+    helps = [m for m in client.find("GuiMarkdownMessage") if "Each browser tab is its own session" in
+             m["props"].get("_markdown", "")]
+    assert helps
+    for name in ("Design", "Simulate", "Grasps", "Optimise", "Files"):
+        assert f"**{name}**" in helps[0]["props"]["_markdown"]

@@ -12,8 +12,6 @@ from studio.design import GripperDesign
 from studio.server.tab import SETTLE_S, StudioTab, TabConfig
 from studio.session import DesignStore
 
-STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
-
 
 class StudioApp:
     """The studio server: shared grid and camera, a client-scoped studio per browser tab.

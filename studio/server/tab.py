@@ -43,6 +43,14 @@ SETTLE_S = 0.3
 
 NoteColor = Literal["blue", "green", "red", "yellow", "gray"]
 NO_OBJECT = "(no object)"
+HELP_FILE = Path(__file__).resolve().parents[2] / "static" / "help.md"
+
+
+def help_text() -> str:
+    """The Help tab's Markdown (static/help.md in the source tree)."""
+    if HELP_FILE.exists():
+        return HELP_FILE.read_text(encoding="utf-8")
+    return "The help text (static/help.md) is not installed; see the project's README."
 PLOT_TITLES = ("Joint angles [deg]", "Tendon force [N]", "Contact force [N]", "Hall sensors [deg]")
 
 
@@ -123,6 +131,8 @@ class StudioTab:
             self._build_optimise(gui)
         with tabs.add_tab("Files", viser.Icon.DOWNLOAD):
             self._build_files(gui)
+        with tabs.add_tab("Help", viser.Icon.HELP):
+            gui.add_markdown(help_text())
 
     def _build_optimise(self, gui: viser.GuiApi) -> None:
         self.opt_iterations: Any = gui.add_slider("Iterations", min=1, max=200, step=1, initial_value=20,
