@@ -45,6 +45,7 @@ def main(out: str, preview: float = 0.45, simulate_out: str | None = None) -> No
                     time.sleep(0.1)
                 tab.worker.wait_idle()
                 tab.player.time.value = float(tab.player.time.max) * 0.8
+                page.get_by_text("Hall sensors [deg]").first.scroll_into_view_if_needed()
                 page.wait_for_timeout(4000)
                 page.screenshot(path=simulate_out)
             ctx.close()
