@@ -434,3 +434,18 @@ def test_the_help_tab_explains_every_tab(app, client):
     assert helps
     for name in ("Design", "Simulate", "Grasps", "Optimise", "Files"):
         assert f"**{name}**" in helps[0]["props"]["_markdown"]
+
+
+def test_cancel_stops_a_running_simulation_and_the_tab_keeps_working(app, client):
+    tab = _tab(app)
+    client.set_value("Trial", "lift")
+    client.wait_for(lambda: tab.trial.value == "lift")
+    client.click("Simulate")
+    client.wait_for(lambda: not tab.cancel_button.disabled, timeout=30)
+    client.click("Cancel")
+    client.wait_for(lambda: [m for m in client.find("NotificationShowMessage") if m["props"]["title"] == "Cancelled"],
+                    timeout=60)
+    tab.worker.wait_idle()
+    assert tab.session.replay is None and tab.cancel_button.disabled and not tab.simulate_button.disabled
+    client.set_value(SLIDER, 64.0)
+    client.wait_for(lambda: tab.session.design.proximal_length_mm == 64.0)

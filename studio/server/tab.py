@@ -26,6 +26,7 @@ from studio.server.replay import replay_html
 from studio.server.scene import StudioView
 from studio.server.worker import SessionWorker
 from studio.session import (
+    MAX_UPLOAD_BYTES,
     TRIALS,
     Change,
     DesignStore,
@@ -60,7 +61,7 @@ class TabConfig:
 
     store: DesignStore
     settle_s: float = SETTLE_S
-    max_upload_bytes: int = 25 * 1024 * 1024
+    max_upload_bytes: int = MAX_UPLOAD_BYTES
 
 
 @dataclass
