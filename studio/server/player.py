@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import threading
 import time
+import traceback
 from collections.abc import Callable
 from typing import Any
 
@@ -127,11 +128,15 @@ class Player:
             dt, last = now - last, now
             if not self._playing.is_set() or self.replay is None:
                 continue
-            speed = float(self.speed.value.rstrip("x"))
-            t = min(self.time.value + dt * speed, self.time.max)
-            self.time.value = round(t, 4)  # runs _show_time in this thread
-            if t >= self.time.max:
-                self.pause()
+            try:
+                speed = float(self.speed.value.rstrip("x"))
+                t = min(self.time.value + dt * speed, self.time.max)
+                self.time.value = round(t, 4)  # runs _show_time in this thread
+                if t >= self.time.max:
+                    self.pause()
+            except Exception:  # a failed frame pauses the replay; the thread lives on
+                traceback.print_exc()
+                self._playing.clear()
 
     def close(self) -> None:
         self._stop.set()
