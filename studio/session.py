@@ -389,6 +389,10 @@ class Session:
         self._mark_dirty()
         return Change(before, after, fields)
 
+    def end_merge(self) -> None:
+        """End the current run of merged edits: the next edit is its own undo step (a slider release)."""
+        self._merge_key = None
+
     def undo(self) -> Change | None:
         """Go back one edit (None when there is nothing to undo)."""
         if not self._undo:

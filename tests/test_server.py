@@ -449,3 +449,13 @@ def test_cancel_stops_a_running_simulation_and_the_tab_keeps_working(app, client
     assert tab.session.replay is None and tab.cancel_button.disabled and not tab.simulate_button.disabled
     client.set_value(SLIDER, 64.0)
     client.wait_for(lambda: tab.session.design.proximal_length_mm == 64.0)
+
+
+def test_two_separate_drags_of_one_slider_undo_one_at_a_time(app, client):
+    tab = _tab(app)
+    client.set_value(SLIDER, 60.0)
+    _settled(tab)
+    client.set_value(SLIDER, 70.0)
+    _settled(tab)
+    client.set_value("History", "Undo")
+    client.wait_for(lambda: tab.session.design.proximal_length_mm == 60.0)

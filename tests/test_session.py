@@ -311,3 +311,11 @@ def test_the_optimum_of_an_annealing_run_is_applied_as_one_undo_step(session):
     assert session.design == result.best_design
     session.undo()
     assert session.design == GripperDesign()
+
+
+def test_a_new_drag_of_the_same_slider_after_a_release_is_its_own_undo_step(session):
+    session.set_field("proximal_length_mm", 60.0, merge_key="proximal_length_mm")
+    session.end_merge()
+    session.set_field("proximal_length_mm", 70.0, merge_key="proximal_length_mm")
+    session.undo()
+    assert session.design.proximal_length_mm == 60.0

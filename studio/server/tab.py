@@ -297,6 +297,7 @@ class StudioTab:
         if self.worker.is_busy("edit"):
             self._arm_settle()
             return
+        self.session.end_merge()
         self._rebuild("print")
         self._update_readout()
         self.session.autosave_now()
