@@ -279,6 +279,8 @@ class StudioTab:
             del self.stats.latencies[:-500]
 
     def _rebuild(self, resolution: str) -> None:
+        if self._closed:
+            return
         parts = self.session.parts(resolution)
         poses = self.session.preview_poses(self.preview.value)
         layout = self.session.last_layout if resolution == "draft" else None
@@ -301,6 +303,7 @@ class StudioTab:
         self._rebuild("print")
         self._update_readout()
         self.session.autosave_now()
+        self._refresh_saved()
 
     def _show_preview(self) -> None:
         poses = self.session.preview_poses(self.preview.value)
