@@ -70,6 +70,7 @@ def test_assigning_a_slider_value_changes_the_session_and_the_mesh_node(app, cli
 
 def test_a_slider_moved_by_the_client_sends_the_new_mesh_at_once(app, client):
     tab = _tab(app)
+    client.wait_for(lambda: _vertex_updates(client, "/gripper/finger_1_proximal"))  # the first mesh arrived
     n0 = len(_vertex_updates(client, "/gripper/finger_1_proximal"))
     before = np.ptp(_vertex_updates(client, "/gripper/finger_1_proximal")[-1], axis=0).max()
     client.set_value(SLIDER, 72.0)
