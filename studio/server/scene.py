@@ -105,6 +105,10 @@ class MeshGroup:
         for node in self.nodes.values():
             node.visible = visible
 
+    def set_opacity(self, opacity: float) -> None:
+        for node in self.nodes.values():
+            node.opacity = opacity
+
     def clear(self) -> None:
         for node in self.nodes.values():
             node.remove()
@@ -168,8 +172,10 @@ class StudioView:
         self.set_layout(world_T_gripper_mm, object_mesh, np.eye(4))
         self.gripper.set_poses(poses_mm)
         pts = np.asarray(contacts_mm, dtype=np.float32).reshape(-1, 3) * np.float32(MM_TO_M)
-        tips = pts + np.asarray(normals, dtype=np.float32).reshape(-1, 3) * np.float32(0.02)
+        # force arrows: 25 mm long, ending at the contact on the object's surface
+        tips = pts - np.asarray(normals, dtype=np.float32).reshape(-1, 3) * np.float32(0.025)
         self.clear_grasp()
+        self.gripper.set_opacity(0.45)  # the contacts sit on the links' faces: see them through the links
         if len(pts):
             self._grasp_nodes = [
                 self.scene.add_point_cloud("/grasp/contacts", pts, colors=(220, 30, 60), point_size=0.006,
@@ -179,6 +185,8 @@ class StudioView:
             ]
 
     def clear_grasp(self) -> None:
+        if self._grasp_nodes:
+            self.gripper.set_opacity(1.0)
         for node in self._grasp_nodes:
             node.remove()
         self._grasp_nodes = []
