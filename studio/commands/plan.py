@@ -24,6 +24,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, metavar="S", help="planner seed (default 0)")
     p.add_argument("--mechanism", default=None, metavar="NAME", help="override the design's mechanism")
     p.add_argument("--out", default=None, metavar="FILE", help="save the pool as .npz")
+    p.add_argument("--check-sim", type=int, default=0, metavar="N",
+                   help="compare N sampled grasps per object with pybullet close trials (planned on the object "
+                   "as the simulation places it) and print the agreement")
     add_json_option(p)
     p.set_defaults(handler=_plan)
 
@@ -46,6 +49,8 @@ def _plan(args: argparse.Namespace) -> int:
 
     if args.per_object < 1:
         raise UsageError(f"--per-object {args.per_object}: must be at least 1")
+    if args.check_sim < 0:
+        raise UsageError(f"--check-sim {args.check_sim}: must be at least 0")
     design = design_from_args(args)
     if args.mechanism is not None:
         design = design.replace(mechanism=args.mechanism)
@@ -60,7 +65,17 @@ def _plan(args: argparse.Namespace) -> int:
             "force_closed_ratio": float(pool.force_closure.mean()) if len(pool) else 0.0,
             "contacts": pool.contact_link_counts(), "seconds": elapsed, "seed": args.seed,
             "mechanism": design.mechanism, "out": saved, "objects": rows}
-    emit(args, data, _format(data))
+    human = _format(data)
+    if args.check_sim:
+        from studio.sim.planner_check import check_planner  # pybullet only with the flag
+
+        with _ProgressBar(args.check_sim * len(names), enabled=sys.stderr.isatty() and not args.json,
+                          label="simulating") as sim_progress:
+            check = check_planner(design, names, grasps_per_object=args.check_sim, seed=args.seed,
+                                  planned_per_object=args.per_object, progress=sim_progress)
+        data["sim_check"] = check.to_dict()
+        human += "\n\n" + check.markdown()
+    emit(args, data, human)
     return 0
 
 
@@ -85,7 +100,8 @@ def _format(data: dict) -> str:
 class _ProgressBar:
     """A rich progress bar on stderr when enabled, else a silent no-op; yields `progress(done, total)`."""
 
-    def __init__(self, total: int, enabled: bool) -> None:
+    def __init__(self, total: int, enabled: bool, label: str = "planning") -> None:
+        self.label = label
         self.total = total
         self.enabled = enabled
         self._bar: Any = None
@@ -96,7 +112,7 @@ class _ProgressBar:
             from rich.console import Console
             from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-            self._bar = Progress(TextColumn("planning"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+            self._bar = Progress(TextColumn(self.label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                                  console=Console(file=sys.stderr), transient=True)
             self._bar.start()
             self._task = self._bar.add_task("plan", total=self.total)
