@@ -293,3 +293,19 @@ def test_every_library_object_gets_only_feasible_grasps(name):
     narrowest = min(s.min_width_mm for s in slice_mesh(obj.mesh, design.link_width_mm))
     if narrowest >= aperture_mm(design) - 2.0:
         assert grasps == []  # nothing fits between the open fingers
+
+
+def test_slices_of_a_rotated_mesh_are_not_the_upright_meshes_slices():
+    from studio.grasp import slicing
+
+    upright = trimesh.creation.cylinder(radius=30.0, height=150.0, sections=48)
+    upright.apply_translation((0.0, 0.0, 75.0))
+    laid = upright.copy()
+    laid.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, (1.0, 0.0, 0.0)))
+    slicing.slice_mesh(upright)
+    after_upright = slicing.slice_mesh(laid)
+    slicing._slices_cached.cache_clear()
+    fresh = slicing.slice_mesh(laid)
+    assert len(after_upright) == len(fresh)
+    for a, b in zip(after_upright, fresh, strict=True):
+        np.testing.assert_allclose(a.to_3d, b.to_3d)

@@ -13,6 +13,7 @@ and the slab width, so they are cached.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -191,11 +192,17 @@ def _plane_transform(mesh: trimesh.Trimesh, normal: np.ndarray) -> np.ndarray:
 
 
 class _MeshKey:
-    """Hashable handle on a mesh: equal when the geometry is equal (trimesh's identifier hash)."""
+    """Hashable handle on a mesh: equal when the vertex and face arrays are equal.
+
+    Not trimesh's `identifier_hash`, which is invariant to rigid motion: an object laid on its side
+    would get the upright object's slices, in the wrong frame.
+    """
 
     def __init__(self, mesh: trimesh.Trimesh) -> None:
         self.mesh = mesh
-        self.key = mesh.identifier_hash
+        v = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+        f = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+        self.key = hashlib.blake2b(v.tobytes() + f.tobytes(), digest_size=16).hexdigest()
 
     def __hash__(self) -> int:
         return hash(self.key)
