@@ -9,7 +9,9 @@ that imports dask; it does so lazily, so the core runs without the optional `das
 * `InProcessRunner` (workers 0 or 1): a plain loop, for tests, debugging and tiny jobs.
 * `ProcessPoolRunner` (the default): `concurrent.futures.ProcessPoolExecutor` with a
   `forkserver` (or `spawn`) context; never `fork`, because a forked child would inherit the
-  parent's pybullet client, viser server threads and locks.
+  parent's pybullet client, viser server threads and locks. Worker processes start with one
+  BLAS/OpenMP thread each (`WORKER_THREAD_ENV`, as Dask's nanny does for its workers), so that
+  N workers on N cores do not oversubscribe them with each worker's own BLAS thread pool.
 * `DaskRunner` (`scheduler="tcp://host:8786"`): `distributed.Client(address)` on an existing
   cluster; the cluster's workers need this package installed.
 """
@@ -21,6 +23,7 @@ import os
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from typing import Any, Protocol, TypeVar
 
 from studio.errors import StudioError
@@ -30,6 +33,25 @@ R = TypeVar("R")
 
 #: `progress(done, total)` after each finished item; it may raise (e.g. JobCancelled) to stop.
 Progress = Callable[[int, int], None]
+
+#: Environment of newly started worker processes (a value the user has set is kept).
+WORKER_THREAD_ENV: dict[str, str] = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+@contextmanager
+def worker_environment() -> Iterator[None]:
+    """Set `WORKER_THREAD_ENV` (where unset) while worker processes are started, then restore."""
+    saved = {k: os.environ.get(k) for k in WORKER_THREAD_ENV}
+    for k, v in WORKER_THREAD_ENV.items():
+        os.environ.setdefault(k, v)
+    try:
+        yield
+    finally:
+        for k, old in saved.items():
+            if old is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = old
 
 
 class EngineError(StudioError):
@@ -151,7 +173,9 @@ class ProcessPoolRunner(_RunnerBase):
         try:
             while next_index < len(seq) or pending:
                 while next_index < len(seq) and len(pending) < window:
-                    pending[pool.submit(fn, seq[next_index])] = next_index
+                    # submit() starts missing worker processes (and the fork server) synchronously
+                    with worker_environment():
+                        pending[pool.submit(fn, seq[next_index])] = next_index
                     next_index += 1
                 finished, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in sorted(finished, key=pending.__getitem__):

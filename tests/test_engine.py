@@ -26,6 +26,10 @@ def slow_square_with_pid(x: int) -> tuple[int, int]:
     return x * x, os.getpid()
 
 
+def thread_env(_: int) -> tuple[str | None, str | None]:
+    return os.environ.get("OPENBLAS_NUM_THREADS"), os.environ.get("OMP_NUM_THREADS")
+
+
 def die_on_three(x: int) -> int:
     if x == 3:
         os._exit(13)  # a crash in native code looks like this to the parent
@@ -54,6 +58,14 @@ def test_process_pool_keeps_item_order_and_uses_other_processes() -> None:
     assert [v for v, _ in out] == [x * x for x in range(12)]
     assert os.getpid() not in {pid for _, pid in out}
     assert [v for v, _ in again] == [0, 1, 4]
+
+
+def test_pool_workers_run_single_threaded_blas_and_the_parent_environment_is_untouched(monkeypatch) -> None:
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    with ProcessPoolRunner(2) as runner:
+        assert set(runner.map(thread_env, range(4))) == {("1", "1")}
+    assert "OPENBLAS_NUM_THREADS" not in os.environ and "OMP_NUM_THREADS" not in os.environ
 
 
 def test_process_pool_never_forks() -> None:
