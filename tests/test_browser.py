@@ -82,6 +82,15 @@ def _slider_row(page, label: str):
     return page.locator("label", has_text=label).locator("xpath=ancestor::div[contains(@class,'Flex-root')][1]")
 
 
+def _type_number(box, text: str) -> None:
+    """Type into a number box. Focus, not click: under a loaded software-WebGL page a click can hang in
+    Playwright's wait for navigations after the click itself was done."""
+    box.focus()
+    box.select_text()
+    box.fill(text)
+    box.press("Enter")
+
+
 def _mesh_length_mm(page, node: str) -> float:
     return page.evaluate(MESH_LENGTH_JS, node)
 
@@ -109,10 +118,7 @@ def test_a_slider_moved_in_the_browser_changes_the_rendered_mesh(browser, app):
         start = tab.session.design.proximal_length_mm
         rendered = _mesh_length_mm(page, "/gripper/finger_0_proximal")
         box = _slider_row(page, "Proximal length").locator("input:not([type='hidden'])")
-        box.click()
-        box.press("Control+a")
-        box.fill("71")
-        box.press("Enter")
+        _type_number(box, "71")
         _wait_mesh_length(page, "/gripper/finger_0_proximal", rendered + 71.0 - start)
         thumb = _slider_row(page, "Proximal length").get_by_role("slider")
         thumb.focus()
@@ -148,10 +154,7 @@ def test_two_tabs_stay_independent(browser, app):
         rendered_a = _mesh_length_mm(page_a, "/gripper/finger_0_distal")
         rendered_b = _mesh_length_mm(page_b, "/gripper/finger_0_distal")
         box = _slider_row(page_a, "Distal length").locator("input:not([type='hidden'])")
-        box.click()
-        box.press("Control+a")
-        box.fill("28")
-        box.press("Enter")
+        _type_number(box, "28")
         _wait_mesh_length(page_a, "/gripper/finger_0_distal", rendered_a + 28.0 - start)
         page_b.wait_for_timeout(500)
         assert _mesh_length_mm(page_b, "/gripper/finger_0_distal") == pytest.approx(rendered_b, abs=0.2)
