@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
@@ -286,11 +286,3 @@ def make_runner(workers: int | None = None, scheduler: str | None = None) -> Run
     if workers <= 1:
         return InProcessRunner()
     return ProcessPoolRunner(workers)
-
-
-def chunked(items: Sequence[T], num_chunks: int) -> list[list[T]]:
-    """Split `items` into at most `num_chunks` contiguous, nearly equal chunks (order kept)."""
-    n = len(items)
-    k = max(1, min(num_chunks, n))
-    bounds = [round(i * n / k) for i in range(k + 1)]
-    return [list(items[bounds[i] : bounds[i + 1]]) for i in range(k) if bounds[i + 1] > bounds[i]]

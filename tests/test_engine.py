@@ -12,7 +12,6 @@ from studio.engine import (
     EngineError,
     InProcessRunner,
     ProcessPoolRunner,
-    chunked,
     make_runner,
 )
 from studio.errors import JobCancelled
@@ -113,13 +112,6 @@ def test_make_runner_chooses_the_backend_from_the_options() -> None:
         make_runner(2, scheduler="tcp://127.0.0.1:1")
     with pytest.raises(EngineError, match="workers=-1"):
         make_runner(-1)
-
-
-def test_chunked_splits_in_order_into_nearly_equal_parts() -> None:
-    parts = chunked(list(range(10)), 3)
-    assert parts == [[0, 1, 2], [3, 4, 5, 6], [7, 8, 9]]
-    assert chunked([1, 2], 5) == [[1], [2]]
-    assert chunked([], 3) == []
 
 
 @pytest.fixture(scope="module")
