@@ -147,13 +147,13 @@ class Replay:
     Attributes:
         t_s: (T,) frame times.
         keys: B body keys ("finger_0_proximal", or "coupled/finger_0_proximal" side by side).
-        parts: key -> part name ("palm", "proximal", …, "object") for colouring.
+        parts: key -> part name ("palm", "proximal", …, "object", "arm") for colouring.
         meshes: key -> mesh (mm) in the body's frame (URDF link frame, or the placed object's frame).
         positions_mm: (T, B, 3) world positions (trials side by side are shifted along world x).
         wxyz: (T, B, 4) world orientations.
         labels: (text, world position mm) per trial, e.g. the mechanism over each gripper.
         trajectories: the trials, in order.
-        skipped: bodies that have no mesh here (e.g. the stand-in arm of pick_place).
+        skipped: bodies that have no mesh here (the stand-in arm of pick_place has: "arm_link1", …).
     """
 
     t_s: np.ndarray
@@ -180,6 +180,16 @@ class _Run:
     offset_mm: np.ndarray
 
 
+def _arm_meshes_mm() -> dict[str, trimesh.Trimesh]:
+    """The pick_place arm's link meshes (Trajectory body name -> mesh in mm, URDF link frame)."""
+    from studio.sim.arm import arm_visual_meshes
+
+    meshes = arm_visual_meshes()
+    for mesh in meshes.values():
+        mesh.apply_scale(1000.0)
+    return meshes
+
+
 def _build_replay(runs: list[_Run]) -> Replay:
     n = max(len(r.trajectory.t_s) for r in runs)
     keys: list[str] = []
@@ -189,6 +199,7 @@ def _build_replay(runs: list[_Run]) -> Replay:
     rot_cols: list[np.ndarray] = []
     labels: list[tuple[str, np.ndarray]] = []
     skipped: list[str] = []
+    arm: dict[str, trimesh.Trimesh] | None = None  # loaded on the first arm body (pick_place)
     t_s = max((r.trajectory.t_s for r in runs), key=len)
     for r in runs:
         tr = r.trajectory
@@ -200,6 +211,8 @@ def _build_replay(runs: list[_Run]) -> Replay:
             elif body in INSTANCES:
                 part = INSTANCES[body]
                 mesh = link_meshes[part]
+            elif body.startswith("arm_") and body in (arm := arm if arm is not None else _arm_meshes_mm()):
+                mesh, part = arm[body], "arm"
             else:
                 skipped.append(body)
                 continue
@@ -671,6 +684,12 @@ class Session:
     def replay(self) -> Replay | None:
         """The last simulation or comparison, ready to replay (None before the first)."""
         return self._replay
+
+    @staticmethod
+    def arm_meshes() -> dict[str, trimesh.Trimesh]:
+        """The pick_place arm's link meshes: Trajectory body name ("arm_link1", …) -> mesh in mm
+        in that link's URDF frame (the frame the Trajectory poses)."""
+        return _arm_meshes_mm()
 
     @property
     def last_trajectory(self) -> Any | None:

@@ -460,3 +460,25 @@ def test_two_separate_drags_of_one_slider_undo_one_at_a_time(app, client):
     _settled(tab)
     client.set_value("History", "Undo")
     client.wait_for(lambda: tab.session.design.proximal_length_mm == 60.0)
+
+
+def test_a_replay_with_the_pick_place_arm_draws_every_arm_link_in_grey_and_poses_it(app, client):
+    from test_session import ARM_BODIES, _arm_trajectory
+
+    from studio.server.scene import PART_COLORS
+    from studio.session import _build_replay, _Run
+
+    tab = _tab(app)
+    traj = _arm_trajectory()
+    replay = _build_replay([_Run("pick_place", tab.session.design, trimesh.creation.box((50, 50, 50)), traj,
+                                 np.zeros(3))])
+    tab.player.load(replay)
+    client.wait_for(lambda: {f"/replay/{n}" for n in ARM_BODIES} <= {
+        m["name"] for m in client.find("MeshMessage")})
+    sent = {m["name"]: m["props"] for m in client.find("MeshMessage")}
+    for n in ARM_BODIES:
+        assert len(sent[f"/replay/{n}"]["vertices"]) > 0
+        assert tuple(sent[f"/replay/{n}"]["color"]) == PART_COLORS["arm"]
+    tab.player.time.value = float(replay.t_s[-1])
+    b = replay.keys.index("arm_link6")
+    assert np.allclose(tab.view.replay.nodes["arm_link6"].position, replay.positions_mm[-1, b] / 1000, atol=1e-6)

@@ -319,3 +319,37 @@ def test_a_new_drag_of_the_same_slider_after_a_release_is_its_own_undo_step(sess
     session.set_field("proximal_length_mm", 70.0, merge_key="proximal_length_mm")
     session.undo()
     assert session.design.proximal_length_mm == 60.0
+
+
+#: The arm bodies a pick_place Trajectory carries (studio.sim.pick_place: "arm_" + the xArm6 link names).
+ARM_BODIES = ["arm_link_base", *(f"arm_link{i}" for i in range(1, 7))]
+
+
+def _arm_trajectory(num_frames: int = 3):
+    """A tiny stand-in Trajectory: the object and the arm's links, at the URDF's zero pose per frame."""
+    from types import SimpleNamespace
+
+    names = ["object", *ARM_BODIES]
+    pos = np.zeros((num_frames, len(names), 3))
+    pos[:, :, 2] = np.linspace(0.0, 0.6, len(names))
+    pos[:, :, 0] += np.linspace(0.0, 0.1, num_frames)[:, None]  # the bodies move along x
+    wxyz = np.tile([1.0, 0.0, 0.0, 0.0], (num_frames, len(names), 1))
+    return SimpleNamespace(t_s=np.linspace(0.0, 0.2, num_frames), body_names=names, positions_m=pos, wxyz=wxyz)
+
+
+def test_the_pick_place_arm_has_a_mesh_for_every_link_and_is_drawn_in_the_replay():
+    from studio.session import _build_replay, _Run
+
+    meshes = Session.arm_meshes()
+    assert set(ARM_BODIES) <= set(meshes)
+    assert all(len(meshes[n].faces) > 0 for n in ARM_BODIES)
+    extent_m = trimesh.util.concatenate([meshes[n] for n in ARM_BODIES]).extents.max() / 1000.0
+    assert 0.1 < extent_m < 2.0  # mm in the Session; the xArm6's links are metres in the URDF
+    traj = _arm_trajectory()
+    replay = _build_replay([_Run("pick_place", GripperDesign(), trimesh.creation.box((50, 50, 50)), traj,
+                                 np.zeros(3))])
+    assert replay.skipped == ()
+    assert set(ARM_BODIES) <= set(replay.keys)
+    assert all(replay.parts[n] == "arm" and len(replay.meshes[n].faces) for n in ARM_BODIES)
+    b = replay.keys.index("arm_link3")
+    assert np.allclose(replay.positions_mm[:, b], traj.positions_m[:, traj.body_names.index("arm_link3")] * 1000)

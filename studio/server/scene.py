@@ -20,6 +20,7 @@ PART_COLORS: dict[str, tuple[int, int, int]] = {
     "distal": (245, 185, 70),
     "carriage": (120, 190, 120),
     "spool": (170, 120, 200),
+    "arm": (150, 150, 155),  # the pick_place stand-in arm's links
 }
 OBJECT_COLOR = (80, 170, 190)
 DEFAULT_COLOR = (180, 180, 180)
