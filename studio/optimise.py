@@ -279,9 +279,11 @@ def plan_object(task: PoolTask) -> ObjectPool:
 
     t0 = time.perf_counter()
     design = GripperDesign(**task.fields)
-    grasps = plan_grasps(design, get_object(task.object_name), num_grasps=task.per_object, seed=task.seed)
+    rejected: Counter[str] = Counter()
+    grasps = plan_grasps(design, get_object(task.object_name), num_grasps=task.per_object, seed=task.seed,
+                         rejections=rejected)
     classes: Counter[str] = Counter({c: 0 for c in CONTACT_CLASSES})
-    reasons: Counter[str] = Counter()
+    reasons: Counter[str] = Counter({f"rejected: {r}": n for r, n in rejected.items() if n})
     for g in grasps:
         classes.update(classify_contacts(g.contact_links()))
         if not g.quality.force_closure:

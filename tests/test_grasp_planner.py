@@ -309,3 +309,20 @@ def test_slices_of_a_rotated_mesh_are_not_the_upright_meshes_slices():
     assert len(after_upright) == len(fresh)
     for a, b in zip(after_upright, fresh, strict=True):
         np.testing.assert_allclose(a.to_3d, b.to_3d)
+
+
+def test_rejected_candidates_are_counted_by_reason_and_do_not_change_the_grasps():
+    from collections import Counter
+
+    from studio.grasp.planner import REJECTION_REASONS
+
+    design = GripperDesign(palm_width_mm=60.0, proximal_length_mm=75.0, distal_length_mm=45.0)
+    mesh = upright_cylinder(radius=20.0, height=100.0)
+    counts: Counter[str] = Counter()
+    with_counts = plan_grasps(design, mesh, num_grasps=8, seed=1, rejections=counts)
+    without = plan_grasps(design, mesh, num_grasps=8, seed=1)
+    assert [g.object_T_gripper.tolist() for g in with_counts] == [g.object_T_gripper.tolist() for g in without]
+    assert set(counts) <= set(REJECTION_REASONS)
+    assert sum(counts.values()) > 0
+    # long fingers on a narrow palm: some closings end with the fingers overlapping (paper Fig. 8b)
+    assert counts["fingers collide"] > 0

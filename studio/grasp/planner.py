@@ -31,6 +31,7 @@ side out of the plane. Deterministic for a seed: candidates are drawn from
 from __future__ import annotations
 
 import zlib
+from collections import Counter
 from dataclasses import dataclass
 from typing import Any
 
@@ -50,6 +51,15 @@ FIT_CLEARANCE_MM = 1.0
 #: Palm gaps are drawn from [PALM_GAP_MIN_MM, PALM_GAP_MAX_RATIO * finger length].
 PALM_GAP_MIN_MM = 1.0
 PALM_GAP_MAX_RATIO = 0.6
+#: Why a candidate grasp is rejected, in the order the planner tests it.
+REJECTION_REASONS: tuple[str, ...] = (
+    "does not fit the open fingers",
+    "open gripper below the table",
+    "object overlaps the open gripper",
+    "fingers collide",
+    "a finger cannot wrap (no contact)",
+    "gripper dips below the table while closing",
+)
 #: Allowed dip of the gripper below the table plane.
 TABLE_TOL_MM = 1e-6
 #: Candidates are closed in batches of at least this many.
@@ -145,7 +155,7 @@ def fitting_slices(design: GripperDesign, mesh: trimesh.Trimesh) -> list[Slice]:
 
 def plan_grasps(design: GripperDesign, obj: Any, *, num_grasps: int = 42, seed: int = 0,
                 mechanism: str | None = None, friction_ratio: float | None = None,
-                lateral_offset_ratio: float = 1.0) -> list[Grasp]:
+                lateral_offset_ratio: float = 1.0, rejections: Counter[str] | None = None) -> list[Grasp]:
     """Plan up to `num_grasps` feasible grasps of one object (fewer if the object allows fewer).
 
     Args:
@@ -159,6 +169,8 @@ def plan_grasps(design: GripperDesign, obj: Any, *, num_grasps: int = 42, seed: 
         friction_ratio: override the contact friction μ.
         lateral_offset_ratio: how far off centre the outline may sit, as a fraction of the room left
             between the open fingers (0: always centred between them).
+        rejections: if given, the rejected candidates are counted into it by reason (see
+            `REJECTION_REASONS`).
 
     Returns:
         Feasible grasps in candidate-draw order, each with its quality.
@@ -186,7 +198,7 @@ def plan_grasps(design: GripperDesign, obj: Any, *, num_grasps: int = 42, seed: 
         cands = _draw(rng, angles, batch, finger_len)
         cands[:, 3] *= lateral_offset_ratio
         tried += batch
-        out.extend(_evaluate(design, target, slices, cands, mechanism, num_grasps - len(out)))
+        out.extend(_evaluate(design, target, slices, cands, mechanism, num_grasps - len(out), rejections))
     return out[:num_grasps]
 
 
@@ -225,7 +237,7 @@ def _frames(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _evaluate(design: GripperDesign, target: _Target, slices: list[Slice], cands: np.ndarray,
-              mechanism: str | None, wanted: int) -> list[Grasp]:
+              mechanism: str | None, wanted: int, rejections: Counter[str] | None = None) -> list[Grasp]:
     room = aperture_mm(design) - 2 * FIT_CLEARANCE_MM
     static = _static_rectangles(design)
     model = ClosingModel.from_design(design, mechanism)
@@ -246,8 +258,12 @@ def _evaluate(design: GripperDesign, target: _Target, slices: list[Slice], cands
     offset = lat * np.maximum(room - width, 0.0) / 2  # outline centre from the palm centre, still fitting
     origins = (mid_x - offset)[:, None] * xg + (min_z - gap)[:, None] * zg
     poses = _poses(slices, cands[:, 0].astype(int), theta, origins)
-    keep = (width < room) & (_lowest_z(design, poses, open_corners) >= -TABLE_TOL_MM)  # open gripper clear
+    fits = width < room
+    keep = fits & (_lowest_z(design, poses, open_corners) >= -TABLE_TOL_MM)  # open gripper clear
     kept = np.flatnonzero(keep)
+    if rejections is not None:
+        rejections[REJECTION_REASONS[0]] += int((~fits).sum())
+        rejections[REJECTION_REASONS[1]] += int((fits & ~keep).sum())
     if not len(kept):
         return []
     pts_list, nrm_list, seg_list = [], [], []
@@ -262,9 +278,17 @@ def _evaluate(design: GripperDesign, target: _Target, slices: list[Slice], cands
     touches = np.asarray(res.contact_mask.any(axis=2))
     ok = ~res.initial_overlap & ~res.fingers_collide & touches.all(axis=1)
     idx = np.flatnonzero(ok)
+    clear_before = len(idx)
     if len(idx):
         links = link_rectangles(model, res.q_history_rad[idx]).reshape(len(idx), -1, 2)
         idx = idx[_lowest_z(design, poses[kept[idx]], links) >= -TABLE_TOL_MM]
+    if rejections is not None:
+        overlap = np.asarray(res.initial_overlap)
+        collide = ~overlap & np.asarray(res.fingers_collide)
+        rejections[REJECTION_REASONS[2]] += int(overlap.sum())
+        rejections[REJECTION_REASONS[3]] += int(collide.sum())
+        rejections[REJECTION_REASONS[4]] += int((~overlap & ~collide & ~touches.all(axis=1)).sum())
+        rejections[REJECTION_REASONS[5]] += clear_before - len(idx)
     chosen: list[int] = idx[:wanted].tolist()
     lifted = [_lift(slices[int(cands[kept[j], 0])], poses[kept[j]], origins[kept[j]], xg[kept[j]], zg[kept[j]],
                     res, j) for j in chosen]
