@@ -31,7 +31,7 @@ from studio.errors import StudioError
 T = TypeVar("T")
 R = TypeVar("R")
 
-#: `progress(done, total)` after each finished item; it may raise (e.g. JobCancelled) to stop.
+#: `progress(done, total)` after each finished item; it may raise (e.g. JobCancelledError) to stop.
 Progress = Callable[[int, int], None]
 
 #: Environment of newly started worker processes (a value the user has set is kept).

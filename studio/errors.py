@@ -34,5 +34,3 @@ class GraspError(StudioError):
 class JobCancelledError(StudioError):
     """A long job was cancelled by its caller."""
 
-
-JobCancelled = JobCancelledError

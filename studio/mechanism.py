@@ -196,9 +196,6 @@ class FingerMechanism:
             return self.r12_mm * self.q_max_rad[0] + self.r2_mm * self.q_max_rad[1]
         return self.tendon_travel_mm(np.array(self.q_max_rad))
 
-    def required_force_n(self, state: ClosingState) -> float:
-        return state.tendon_force_n
-
     def _close_differential(self, u: float, blocked, q_blocked) -> ClosingState:
         c = 0.5 if self.name == "movable_pulley" else 1.0
         r = np.array([self.r1_mm, self.r2_mm])

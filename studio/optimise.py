@@ -58,7 +58,7 @@ import numpy as np
 
 from studio.design import FieldSpec, GripperDesign, design_to_text, optimisable_fields, write_atomic
 from studio.engine import InProcessRunner, Runner
-from studio.errors import JobCancelled, StudioError
+from studio.errors import JobCancelledError, StudioError
 from studio.mechanism import FingerMechanism
 
 #: The paper's optimum (§IV) and pulley ratio, printed beside our results.
@@ -512,13 +512,13 @@ def anneal(
         objective: what to maximise; default `GraspPoolObjective(objects, per_object, seed)`.
         schedule: temperature and step schedule; default `AnnealSchedule()`.
         progress: called with each `AnnealStep` (iteration, best_quality, …) as it completes.
-        cancel: polled before each candidate and between its tasks; True raises JobCancelled.
+        cancel: polled before each candidate and between its tasks; True raises JobCancelledError.
 
     Returns:
         The best design found, its Q and the full history.
 
     Raises:
-        JobCancelled: `cancel` returned True.
+        JobCancelledError: `cancel` returned True.
         OptimiseError: bad settings.
     """
     if iterations < 0:
@@ -536,7 +536,7 @@ def anneal(
 
     def check() -> None:
         if cancel is not None and cancel():
-            raise JobCancelled("optimisation cancelled")
+            raise JobCancelledError("optimisation cancelled")
 
     cache: dict[tuple[float, ...], CandidateScore] = {}
     totals: Counter[str] = Counter()
@@ -865,7 +865,7 @@ def tune_mechanism(
     object) pools run as one batch on the runner.
 
     Raises:
-        JobCancelled: `cancel` returned True.
+        JobCancelledError: `cancel` returned True.
     """
     from studio.errors import DesignError
 
@@ -896,7 +896,7 @@ def tune_mechanism(
 
     def on_progress(done: int, total: int) -> None:
         if cancel is not None and cancel():
-            raise JobCancelled("mechanism tuning cancelled")
+            raise JobCancelledError("mechanism tuning cancelled")
         if progress is not None:
             progress(done, total)
 

@@ -33,7 +33,7 @@ from studio.design import (
     load_design,
     write_atomic,
 )
-from studio.errors import DesignError, JobCancelled, ObjectError, StudioError
+from studio.errors import DesignError, JobCancelledError, ObjectError, StudioError
 from studio.mechanism import FingerMechanism, MotorModel
 from studio.planar import PlanarClosing, close_against_outline
 
@@ -627,7 +627,7 @@ class Session:
             mechanism: tendon network to simulate (default: the design's).
             seed: placement jitter and sensor noise seed.
             progress: called with the fraction done (0..1).
-            cancel: polled during the run; True raises JobCancelled.
+            cancel: polled during the run; True raises JobCancelledError.
 
         Returns:
             The Trajectory.
@@ -781,7 +781,7 @@ class Session:
             per_object: grasps planned per object and candidate.
             seed: proposals, acceptance draws and the planner.
             progress: called with each AnnealStep as it completes.
-            cancel: polled before each candidate; True raises JobCancelled.
+            cancel: polled before each candidate; True raises JobCancelledError.
 
         Returns:
             The AnnealResult (kept as `optimum`; `use_optimum()` applies its best design).
@@ -887,9 +887,9 @@ class Session:
 
     @staticmethod
     def check_cancel(cancel: CancelFn | None, what: str) -> None:
-        """Raise JobCancelled when the caller asked to stop."""
+        """Raise JobCancelledError when the caller asked to stop."""
         if cancel is not None and cancel():
-            raise JobCancelled(f"{what} was cancelled")
+            raise JobCancelledError(f"{what} was cancelled")
 
     def readout_text(self) -> str:
         """A Markdown readout of the derived quantities and printability of the current design."""

@@ -14,7 +14,7 @@ from studio.engine import (
     ProcessPoolRunner,
     make_runner,
 )
-from studio.errors import JobCancelled
+from studio.errors import JobCancelledError
 
 
 def slow_square_with_pid(x: int) -> tuple[int, int]:
@@ -92,10 +92,10 @@ def test_progress_callback_can_cancel_a_pool_job() -> None:
     def progress(done: int, total: int) -> None:
         seen.append(done)
         if done == 2:
-            raise JobCancelled("stop")
+            raise JobCancelledError("stop")
 
     with ProcessPoolRunner(2) as runner:
-        with pytest.raises(JobCancelled):
+        with pytest.raises(JobCancelledError):
             runner.map(slow_square_with_pid, range(40), progress=progress)
         # the pool stays usable after a cancelled job
         assert [v for v, _ in runner.map(slow_square_with_pid, [2, 3])] == [4, 9]

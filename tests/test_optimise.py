@@ -14,7 +14,7 @@ import pytest
 
 from studio.design import GripperDesign, load_design, optimisable_fields
 from studio.engine import InProcessRunner, ProcessPoolRunner
-from studio.errors import JobCancelled
+from studio.errors import JobCancelledError
 from studio.optimise import (
     AnnealSchedule,
     CandidateScore,
@@ -161,7 +161,7 @@ def test_progress_reports_every_iteration_and_cancel_stops_the_run() -> None:
     anneal(iterations=5, seed=0, objective=BumpObjective(),
            progress=lambda s: seen.append((s.iteration, s.best_quality)))
     assert [i for i, _ in seen] == [0, 1, 2, 3, 4, 5]
-    with pytest.raises(JobCancelled):
+    with pytest.raises(JobCancelledError):
         anneal(iterations=50, seed=0, objective=BumpObjective(), cancel=lambda: len(seen) > 8,
                progress=lambda s: seen.append((s.iteration, s.best_quality)))
     assert len(seen) == 9

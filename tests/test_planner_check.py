@@ -133,12 +133,12 @@ def test_cli_check_sim_prints_the_agreement_as_json(capsys):
     assert data["num_grasps"] == 4  # the pool itself is unchanged by the flag
     # the pool planned the upright bottle first; the check's grasps are still those of the bottle as
     # placed (laid on its side), not the upright slices served by the rotation-invariant slice cache
-    from studio.sim.planner_check import _plan_placed
+    from studio.grasp.planner import plan_grasps
 
     design = GripperDesign()
     obj = get_object(BOTTLE)
     placed = start_layout(design, obj).placed
-    fresh = _plan_placed(design, obj, placed, 4, 0, design.mechanism)[row["grasp_index"]]
+    fresh = plan_grasps(design, placed, num_grasps=4, seed=0, mechanism=design.mechanism)[row["grasp_index"]]
     assert np.allclose(row["q_planner_deg"], np.degrees(fresh.q_final_rad).round(2), atol=0.01)
 
 

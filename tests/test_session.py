@@ -10,7 +10,7 @@ import pytest
 import trimesh
 
 from studio.design import GripperDesign, design_from_mapping
-from studio.errors import DesignError, JobCancelled, StudioError
+from studio.errors import DesignError, JobCancelledError, StudioError
 from studio.session import AUTOSAVE_NAME, DesignStore, Session, format_outcome, trajectory_series
 
 
@@ -240,7 +240,7 @@ def test_a_close_trial_becomes_a_replay_with_a_mesh_and_a_pose_per_frame_for_eve
 
 
 def test_a_cancelled_simulation_raises_and_keeps_no_replay(session):
-    with pytest.raises(JobCancelled):
+    with pytest.raises(JobCancelledError):
         session.simulate("close", cancel=lambda: True)
     assert session.replay is None
 

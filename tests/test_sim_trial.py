@@ -9,7 +9,7 @@ import pytest
 
 from objects.library import get_object
 from studio.design import GripperDesign
-from studio.errors import JobCancelled, SimulationError
+from studio.errors import JobCancelledError, SimulationError
 from studio.mechanism import FingerMechanism
 from studio.sim.trajectory import Trajectory
 from studio.sim.trial import Scene, run_trial
@@ -156,7 +156,7 @@ def test_trial_names_and_mechanisms_are_checked():
 
 def test_cancel_raises_job_cancelled_and_progress_reaches_the_caller():
     seen: list[float] = []
-    with pytest.raises(JobCancelled):
+    with pytest.raises(JobCancelledError):
         run_trial(GripperDesign(), get_object("golf_ball"), "close", progress=seen.append,
                   cancel=lambda: len(seen) > 3)
     assert seen and all(0.0 <= f <= 1.0 for f in seen)

@@ -18,7 +18,7 @@ from typing import Any, Literal
 import numpy as np
 import viser
 
-from studio.errors import DesignError, JobCancelled, StudioError
+from studio.errors import DesignError, JobCancelledError, StudioError
 from studio.server.panels import build_design_panels, sync_panels
 from studio.server.player import Player
 from studio.server.plots import TrajectoryPlots
@@ -530,7 +530,7 @@ class StudioTab:
             traceback.print_exc()
 
     def _on_job_error(self, key: str, exc: BaseException) -> None:
-        if isinstance(exc, JobCancelled):
+        if isinstance(exc, JobCancelledError):
             self.notify("Cancelled", str(exc), color="gray")
         elif isinstance(exc, StudioError):
             self.notify("Could not do that", str(exc), color="red")

@@ -321,27 +321,6 @@ def _run_one(design: GripperDesign, obj: Any, layout: StartLayout, grasp: Grasp,
         scene.close_world()
 
 
-def _plan_placed(design: GripperDesign, obj: Any, placed: Any, num_grasps: int, seed: int,
-                 mechanism: str) -> list[Grasp]:
-    """plan_grasps on the object as placed.
-
-    Workaround: `studio.grasp.slicing` caches slices under trimesh's `identifier_hash`, which is
-    invariant to rotation, so an object laid on its side would be served the upright object's
-    slices (and the grasps would be planned in the wrong frame) if the upright one was planned
-    earlier in the process (as `studio plan --check-sim` does). The cache is cleared around the
-    planning of a re-posed object.
-    """
-    from studio.grasp import slicing
-
-    if placed is obj:
-        return plan_grasps(design, placed, num_grasps=num_grasps, seed=seed, mechanism=mechanism)
-    slicing._slices_cached.cache_clear()
-    try:
-        return plan_grasps(design, placed, num_grasps=num_grasps, seed=seed, mechanism=mechanism)
-    finally:
-        slicing._slices_cached.cache_clear()
-
-
 def check_planner(design: GripperDesign, objects: Sequence[Any], *, grasps_per_object: int, seed: int = 0,
                   mechanism: str | None = None, progress: ProgressFn | None = None, planned_per_object: int = 42,
                   approach: str = "top") -> PlannerCheck:
@@ -375,7 +354,8 @@ def check_planner(design: GripperDesign, objects: Sequence[Any], *, grasps_per_o
     for obj in objs:
         layout = start_layout(design, obj, rng=None, approach=approach)
         placed = layout.placed
-        grasps = _plan_placed(design, obj, placed, max(planned_per_object, grasps_per_object), seed, mech)
+        grasps = plan_grasps(design, placed, num_grasps=max(planned_per_object, grasps_per_object), seed=seed,
+                             mechanism=mech)
         name = object_name(obj)
         if not grasps:
             skipped.append(Skipped(name, -1, "no planned grasp: the planner found none on this object"))

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from studio.design import MECHANISMS, GripperDesign
-from studio.errors import JobCancelled, SimulationError
+from studio.errors import JobCancelledError, SimulationError
 from studio.sensors import HallEncoder
 from studio.sim import world as pbw
 from studio.sim.actuation import FingerDrive
@@ -254,7 +254,7 @@ class Scene:
                 if progress is not None:
                     progress((k + 1) / n)
                 if cancel is not None and cancel():
-                    raise JobCancelled(f"trial cancelled at t = {self.t:.3f} s")
+                    raise JobCancelledError(f"trial cancelled at t = {self.t:.3f} s")
                 if stop is not None and stop(self):
                     return
 
@@ -565,7 +565,7 @@ def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanis
         mechanism: tendon network to simulate (default: the design's).
         seed: seeds the object's placement jitter (σ = 1 mm, 1°) and the hall-sensor noise.
         progress: called with the fraction done (0..1).
-        cancel: polled every 10 ms of simulated time; when it returns True, JobCancelled is raised.
+        cancel: polled every 10 ms of simulated time; when it returns True, JobCancelledError is raised.
         approach: "top" (gripper pointing down, elongated objects laid on their side) or "side"
             (upright object, gripper horizontal, palm next to it: a power grasp from the side);
             close and lift only.
@@ -575,7 +575,7 @@ def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanis
 
     Raises:
         SimulationError: the physics diverged or the scene could not be built.
-        JobCancelled: `cancel` asked to stop.
+        JobCancelledError: `cancel` asked to stop.
     """
     if trial not in TRIALS:
         raise SimulationError(f"trial {trial!r} is unknown; choose one of: {', '.join(TRIALS)}")
