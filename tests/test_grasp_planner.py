@@ -12,7 +12,7 @@ from objects.library import get_object, object_names
 from studio.design import MECHANISMS, GripperDesign
 from studio.errors import GraspError
 from studio.grasp.closing import ClosingModel, close_outlines, link_rectangles
-from studio.grasp.planner import PALM_DEPTH_MM, aperture_mm, plan_grasps
+from studio.grasp.planner import aperture_mm, plan_grasps
 from studio.grasp.slicing import principal_axes, slice_mesh
 from studio.planar import circle_outline, close_against_outline, resample_outline
 
@@ -183,20 +183,60 @@ def test_planned_contacts_lie_on_the_cylinder_and_push_towards_its_axis(centred_
         np.testing.assert_allclose(radial, RADIUS, atol=1.0)
         assert np.all((p[:, 2] >= -1e-6) & (p[:, 2] <= HEIGHT + 1e-6))
         inward = -p[:, :2] / radial[:, None]
-        assert np.all(np.einsum("ij,ij->i", g.contact_normals[:, :2], inward) > 0.9)
+        along_inward = np.einsum("ij,ij->i", g.contact_normals[:, :2], inward)
+        # the normals are the outline's, in the closing plane (the plane normal is the gripper's y)
+        np.testing.assert_allclose(g.contact_normals @ g.object_T_gripper[:3, 1], 0.0, atol=1e-9)
+        assert np.all(along_inward > 0.0)
+        # on a circle, and on a vertical slab that holds the axis, the outline's normal is radial
+        horizontal = abs(g.object_T_gripper[2, 1]) > 0.999
+        holds_axis = abs(g.slice_offset_mm) <= GripperDesign().link_width_mm / 2
+        if horizontal or holds_axis:
+            side_wall = (p[:, 2] > 1.0) & (p[:, 2] < HEIGHT - 1.0)
+            assert np.all(along_inward[side_wall] > 0.99)
 
 
-def test_no_planned_gripper_body_dips_below_the_table(centred_cylinder_grasps):
+def _cad_gripper_lowest_z(design, grasp, q):
+    """Lowest object-frame z of every printed part (palm, knuckles, links) posed at joint angles q."""
+    from cad.assembly import COLLISION_BODIES, INSTANCES, assemble
+    from cad.part import build_parts
+
+    parts = build_parts(design, "draft")
+    poses = assemble(design, q)
+    lowest = math.inf
+    for name in COLLISION_BODIES:
+        v = np.asarray(parts[INSTANCES[name]].mesh.vertices)
+        T = grasp.object_T_gripper @ poses[name]
+        lowest = min(lowest, float((v @ T[2, :3] + T[2, 3]).min()))
+    return lowest
+
+
+def _grasps_on_small_and_lying_objects():
     design = GripperDesign()
-    model = ClosingModel.from_design(design)
-    h = design.link_thickness_mm / 2
-    half = design.palm_width_mm / 2 + h
-    palm = np.array([[-half, -PALM_DEPTH_MM], [half, -PALM_DEPTH_MM], [half, 0.0], [-half, 0.0]])
-    for g in centred_cylinder_grasps:
-        corners = np.concatenate([palm, link_rectangles(model, g.q_history_rad).reshape(-1, 2)])
-        for y in (-design.link_width_mm / 2, design.link_width_mm / 2):
-            local = np.stack([corners[:, 0], np.full(len(corners), y), corners[:, 1], np.ones(len(corners))])
-            assert (g.object_T_gripper @ local)[2].min() >= -1e-6
+    out = []
+    for name in ("golf_ball", "foam_brick", "pet_bottle_500ml_empty", "mustard_bottle"):
+        out += plan_grasps(design, get_object(name), num_grasps=8, seed=3)
+    return out
+
+
+def test_no_printed_part_of_a_planned_gripper_dips_below_the_table(centred_cylinder_grasps):
+    """Checked on the CAD meshes (what the simulation loads), not on the planner's own model:
+    the palm with its motors and flange boss, the knuckles, and the links along the closing."""
+    design = GripperDesign()
+    grasps = centred_cylinder_grasps + _grasps_on_small_and_lying_objects()
+    assert len(grasps) > 40
+    for g in grasps:
+        for q in (np.zeros((2, 2)), g.q_history_rad[len(g.q_history_rad) // 2], g.q_final_rad):
+            assert _cad_gripper_lowest_z(design, g, q) >= -0.3  # mm: the chord of a draft-resolution round end
+
+
+def test_small_objects_on_the_table_are_pinched_from_above():
+    """A golf ball is lower than the palm is wide: only grasps from above, with the fingertips
+    reaching down past it, keep the palm off the table (the simulation's top approach does the same)."""
+    grasps = plan_grasps(GripperDesign(), get_object("golf_ball"), num_grasps=10, seed=0)
+    assert len(grasps) == 10
+    for g in grasps:
+        assert g.object_T_gripper[2, 2] < -0.5  # the gripper's approach axis points down
+        assert g.palm_gap_mm > 50.0
 
 
 def test_the_gripper_pose_is_a_rigid_transform_with_joint_axes_along_the_slice_normal(centred_cylinder_grasps):
@@ -272,7 +312,10 @@ def test_planned_contacts_sit_on_the_surface_with_normals_pointing_into_the_obje
     n = np.concatenate([g.contact_normals for g in grasps])
     _, dist, _ = trimesh.proximity.closest_point(mesh, p)
     assert dist.max() < 0.5  # the contact patch's centre on a curved outline is a chord away
-    assert mesh.contains(p + 2.0 * n).all() and not mesh.contains(p - 2.0 * n).any()
+    # inward: 2 mm along the normal is inside the object, or on its surface where a link's corner
+    # sits on the object's edge (the contact patch's centre is then on the edge itself)
+    assert (trimesh.proximity.signed_distance(mesh, p + 2.0 * n) > -1e-6).all()
+    assert not mesh.contains(p - 2.0 * n).any()
 
 
 @pytest.mark.parametrize("name", object_names())

@@ -292,7 +292,9 @@ def test_the_free_motion_regression_recovers_what_the_springs_impose() -> None:
 
     # a distal spring twice as stiff halves r2·k1/(r1·k2): 6·20/(8.1·22) = 0.673, not the pulleys' 1.35
     design = GripperDesign().replace(distal_spring_nmm_per_rad=22.0)
-    analysis = analyse_pool(design, SMALL_OBJECTS, per_object=6, seed=1)
+    # the lying bottles are wrapped from above after free motion; small objects are only pinched
+    # by the fingertips before the distal leaves its preloaded stop, which gives no free sample
+    analysis = analyse_pool(design, ("pet_bottle_500ml_empty", "mustard_bottle"), per_object=6, seed=1)
     expected = FingerMechanism.from_design(design).free_closing_ratio()
     assert expected == pytest.approx(6.0 * 20.0 / (8.1 * 22.0))
     assert analysis.fit.ratio == pytest.approx(expected, rel=1e-6)

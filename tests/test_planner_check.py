@@ -75,6 +75,12 @@ def test_every_row_has_both_predictions(bottle_check):
         assert set(r.sim_links) <= set(LINKS) and set(r.sim_touched) <= set(LINKS)
         assert r.q_planner_rad.shape == (2, 2) and r.q_sim_rad.shape == (2, 2)
         assert np.all(np.isfinite(r.q_planner_rad)) and np.all(np.isfinite(r.q_sim_rad))
+        # the planner touches with both fingers; first touch comes before (or at) the end of closing
+        assert np.all(np.isfinite(r.q_planner_contact_rad))
+        assert np.all(r.q_planner_contact_rad <= r.q_planner_rad + 1e-9)
+        for f in range(2):
+            touched = any(name.startswith(f"finger_{f}_") for name in r.sim_touched)
+            assert np.isfinite(r.q_sim_contact_rad[f]).all() == touched
         assert r.outcome in ("held", "caged", "ejected", "missed")
         assert np.isfinite(r.object_displacement_mm) and r.object_displacement_mm >= 0
         assert set(r.contact_error_mm) <= set(r.planner_links) & set(r.sim_links)
@@ -98,26 +104,26 @@ def test_the_summary_counts_add_up(bottle_check):
         "planner_only"] for k in LINKS)
     assert set(s["dq_deg"]) == set(LINKS)
     md = bottle_check.markdown()
-    assert "| finger_0_distal |" in md and "Object moved" in md
+    assert "| finger_0_distal |" in md and "Object moved" in md and "first touch" in md
     json.dumps(bottle_check.to_dict(), allow_nan=False)
 
 
-def test_a_sample_is_deterministic_and_skips_are_reported_per_grasp():
-    """The foam brick's planned grasps come from the side with the joint axes vertical; the CAD palm
-    (±43.6 mm along y) then dips into the table, which the planner's table check (± half a link
-    width) does not see: such grasps are skipped, each with its reason, never compared."""
+def test_a_sample_is_deterministic_and_no_planned_gripper_starts_inside_the_table():
+    """The planner checks the CAD palm and knuckles against the table, so none of its grasps of
+    small objects (pinched from above) or of the foam brick start inside the table in pybullet;
+    a skipped grasp is replaced while planned ones remain."""
     from studio.sim.planner_check import _sample
 
     assert _sample(list(range(9)), 0, "foam_brick") == _sample(list(range(9)), 0, "foam_brick")
     assert _sample(list(range(9)), 0, "foam_brick") != _sample(list(range(9)), 1, "foam_brick")
-    a = check_planner(GripperDesign(), ["foam_brick"], grasps_per_object=1, seed=0, planned_per_object=3)
-    per_grasp = [s for s in a.skipped if s.grasp_index >= 0]
-    assert len(a.rows) == 1 or len(per_grasp) == 3  # a skipped grasp is replaced while planned ones remain
-    assert len({s.grasp_index for s in per_grasp} | {r.grasp_index for r in a.rows}) == len(per_grasp) + len(a.rows)
-    assert all("below the table" in s.reason or "diverged" in s.reason for s in a.skipped)
+    a = check_planner(GripperDesign(), ["foam_brick", "golf_ball"], grasps_per_object=2, seed=0, planned_per_object=6)
+    assert not [s for s in a.skipped if "below the table" in s.reason]
+    assert len(a.rows) + len([s for s in a.skipped if s.grasp_index >= 0]) >= 4
+    assert len({(r.object, r.grasp_index) for r in a.rows}) == len(a.rows)
     s = a.summary()
     assert s["num_compared"] == len(a.rows) and s["num_skipped"] == len(a.skipped)
-    json.dumps(a.to_dict(), allow_nan=False)  # NaN statistics of an empty comparison become null
+    assert set(s["dq_contact_deg"]) == set(LINKS)
+    json.dumps(a.to_dict(), allow_nan=False)
 
 
 def test_cli_check_sim_prints_the_agreement_as_json(capsys):

@@ -176,6 +176,34 @@ def _patch(points, normals, seg, member, num):
     return p, n
 
 
+#: Within this distance of a link's far end a contact patch may be the link's corner on the
+#: object (two outline spacings: the patch a corner cuts in one bisection step).
+END_ZONE_MM = 3.0
+#: Slack of the face-normal-in-patch-cone test [rad] (outline resampling, bisection tolerance).
+CONE_SLACK_RAD = np.radians(3.0)
+
+
+def _face_normal_in_patch_cone(normals: np.ndarray, seg: np.ndarray, member: np.ndarray, face_n: np.ndarray,
+                               num: int) -> np.ndarray:
+    """Per segment, whether the face normal (num, 2) lies within the angular range of the outline
+    normals of the member points and their neighbours along the outline (their signed angles from
+    it span zero, within CONE_SLACK_RAD): the neighbours bring in an object corner's other side."""
+    core = np.flatnonzero(member)
+    idx = np.concatenate([core - 1, core, core + 1])
+    owner = np.concatenate([core, core, core])
+    ok = (idx >= 0) & (idx < len(seg))
+    idx, owner = idx[ok], owner[ok]
+    idx = idx[seg[idx] == seg[owner]]
+    f = face_n[seg[idx]]
+    nn = normals[idx]
+    ang = np.arctan2(f[:, 0] * nn[:, 1] - f[:, 1] * nn[:, 0], np.einsum("ij,ij->i", f, nn))
+    lo = np.full(num, np.inf)
+    hi = np.full(num, -np.inf)
+    np.minimum.at(lo, seg[idx], ang)
+    np.maximum.at(hi, seg[idx], ang)
+    return (lo <= CONE_SLACK_RAD) & (hi >= -CONE_SLACK_RAD)
+
+
 def _close_finger0(m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.ndarray, num: int):
     """Close finger 0 against every candidate's points (flat arrays, seg = candidate index)."""
     h, L1, L2 = m.half_thickness_mm, m.proximal_mm, m.distal_mm
@@ -254,6 +282,7 @@ def _close_finger0(m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.nd
     # proximal contact patch (points entering within PATCH_TOL_MM of the first)
     r1 = np.hypot(rx, rz)
     member = prox_first[seg] & (phi_e <= phi_p[seg] + PATCH_TOL_MM / np.maximum(r1, 1.0))
+    member_prox = member
     p, n = _patch(pts, nrm, seg, member, num)
     mask[:, 0] = prox_first
     cpoint[:, 0], cnormal[:, 0] = p, n
@@ -265,6 +294,7 @@ def _close_finger0(m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.nd
     member = np.zeros(len(pts), dtype=bool)
     sel = np.flatnonzero(dist_first[seg])
     member[sel] = distal_hits(s_d[seg[sel]], sel)
+    member_dist = member
     p, n = _patch(pts, nrm, seg, member, num)
     mask[:, 1] = dist_first
     cpoint[:, 1] = np.where(dist_first[:, None], p, 0.0)
@@ -287,6 +317,7 @@ def _close_finger0(m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.nd
     q2_b = np.where(b_hit, q_event[:, 1] + np.where(b_hit, d_min, 0.0), q2_end)
     r2 = np.hypot(rel_x, rel_z)
     member = b_hit[seg] & (d_e <= d_min[seg] + PATCH_TOL_MM / np.maximum(r2, 1.0))
+    member_dist = member_dist | member  # a candidate's distal touches first or in phase B, never both
     p, n = _patch(pts, nrm, seg, member, num)
     phi2c = q_event[:, 0] + q2_b
     d2c = np.stack([np.sin(phi2c), np.cos(phi2c)], axis=1)
@@ -299,13 +330,18 @@ def _close_finger0(m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.nd
     q_final = np.where(prox_first[:, None], qb, q_final)
 
     # A contact on a link's flat inner face pushes along that face's normal, whatever the object's
-    # shape there (an object's corner against the face has no normal of its own); only at the
-    # link's ends, where its corner meets the object, does the outline's normal set the direction.
+    # shape there (an object's corner against the face has no normal of its own); where the link's
+    # far corner meets a smooth stretch of the outline, the outline's normal sets the direction.
+    # Near the far end (END_ZONE_MM) the face normal is kept only when it lies within the spread
+    # of the patch's outline normals (an object corner, or the outline tangent to the face).
     lengths = np.array([L1, L2])
     phi_c = np.stack([cq[:, 0, 0], cq[:, 1, 0] + cq[:, 1, 1]], axis=1)  # link angles at contact
     face_n = np.stack([np.cos(phi_c), -np.sin(phi_c)], axis=-1)
-    on_face = (calong > PATCH_TOL_MM) & (calong < lengths[None, :] - PATCH_TOL_MM)
-    cnormal = np.where((mask & on_face)[..., None], face_n, cnormal)
+    on_face = (calong > PATCH_TOL_MM) & (calong < lengths[None, :] - END_ZONE_MM)
+    near_end = (calong >= lengths[None, :] - END_ZONE_MM) & (calong < lengths[None, :] - PATCH_TOL_MM)
+    in_cone = np.stack([_face_normal_in_patch_cone(nrm, seg, mb, face_n[:, k], num)
+                        for k, mb in enumerate((member_prox, member_dist))], axis=1)
+    cnormal = np.where((mask & (on_face | (near_end & in_cone)))[..., None], face_n, cnormal)
 
     end = np.where(prox_first, np.where(b_hit, 1, 3), np.where(dist_first, 2, 0))
 

@@ -41,16 +41,15 @@ import trimesh
 from studio.design import GripperDesign
 from studio.errors import GraspError
 from studio.grasp.closing import END_REASONS, BatchClosing, ClosingModel, close_outlines, link_rectangles
+from studio.grasp.envelope import body_envelope, points_inside_outlines
 from studio.grasp.quality import GraspQuality, evaluate_grasps
 from studio.grasp.slicing import Slice, slice_mesh
 
-#: Depth of the palm body behind the palm face (it carries the motors), for the table check.
-PALM_DEPTH_MM = 40.0
 #: Clearance between the outline and each open finger's inner face for a slice to "fit".
 FIT_CLEARANCE_MM = 1.0
 #: Palm gaps are drawn from [PALM_GAP_MIN_MM, PALM_GAP_MAX_RATIO * finger length].
 PALM_GAP_MIN_MM = 1.0
-PALM_GAP_MAX_RATIO = 0.6
+PALM_GAP_MAX_RATIO = 1.0
 #: Why a candidate grasp is rejected, in the order the planner tests it.
 REJECTION_REASONS: tuple[str, ...] = (
     "does not fit the open fingers",
@@ -62,10 +61,15 @@ REJECTION_REASONS: tuple[str, ...] = (
 )
 #: Allowed dip of the gripper below the table plane.
 TABLE_TOL_MM = 1e-6
-#: Candidates are closed in batches of at least this many.
+#: Candidates are drawn in batches of at least this many (and at most MAX_BATCH).
 MIN_BATCH = 48
-#: Give up on an object after this many candidates per requested grasp.
+MAX_BATCH = 4096
+#: Give up on an object after this many closed candidates per requested grasp (candidates that
+#: pass the cheap open-pose checks: fit and table) ...
 MAX_CANDIDATES_PER_GRASP = 12
+#: ... or after this many drawn candidates per requested grasp (a small object on the table can
+#: only be pinched from above with the palm high: most draws fail the open-pose table check).
+MAX_DRAWS_PER_GRASP = 400
 
 
 @dataclass(frozen=True, eq=False)
@@ -191,14 +195,19 @@ def plan_grasps(design: GripperDesign, obj: Any, *, num_grasps: int = 42, seed: 
     rng = np.random.default_rng((int(seed), zlib.crc32(target.name.encode())))
     finger_len = design.knuckle_length_mm + design.proximal_length_mm + design.distal_length_mm
     out: list[Grasp] = []
-    tried = 0
-    budget = MAX_CANDIDATES_PER_GRASP * max(num_grasps, 1)
-    while len(out) < num_grasps and tried < budget:
-        batch = max(MIN_BATCH, 2 * (num_grasps - len(out)))
+    closed = drawn = 0
+    close_budget = MAX_CANDIDATES_PER_GRASP * max(num_grasps, 1)
+    draw_budget = MAX_DRAWS_PER_GRASP * max(num_grasps, 1)
+    while len(out) < num_grasps and closed < close_budget and drawn < draw_budget:
+        # draw enough that about twice the missing grasps reach the closing, at the pass rate so far
+        rate = max(closed / drawn, 0.01) if drawn else 1.0
+        batch = int(np.clip(2 * (num_grasps - len(out)) / rate, MIN_BATCH, MAX_BATCH))
         cands = _draw(rng, angles, batch, finger_len)
         cands[:, 3] *= lateral_offset_ratio
-        tried += batch
-        out.extend(_evaluate(design, target, slices, cands, mechanism, num_grasps - len(out), rejections))
+        drawn += batch
+        grasps, n_closed = _evaluate(design, target, slices, cands, mechanism, num_grasps - len(out), rejections)
+        closed += n_closed
+        out.extend(grasps)
     return out[:num_grasps]
 
 
@@ -237,11 +246,13 @@ def _frames(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _evaluate(design: GripperDesign, target: _Target, slices: list[Slice], cands: np.ndarray,
-              mechanism: str | None, wanted: int, rejections: Counter[str] | None = None) -> list[Grasp]:
+              mechanism: str | None, wanted: int,
+              rejections: Counter[str] | None = None) -> tuple[list[Grasp], int]:
+    """The feasible grasps among candidates (at most `wanted`), and how many candidates were closed."""
     room = aperture_mm(design) - 2 * FIT_CLEARANCE_MM
-    static = _static_rectangles(design)
+    body = body_envelope(design)
     model = ClosingModel.from_design(design, mechanism)
-    open_corners = np.concatenate([static.reshape(-1, 2), link_rectangles(model, np.zeros((2, 2))).reshape(-1, 2)])
+    open_links = link_outline_points(model, np.zeros((2, 2)))
     theta, gap, lat = cands[:, 1], cands[:, 2], cands[:, 3]
     xg, zg = _frames(theta)
     n = len(cands)
@@ -259,13 +270,14 @@ def _evaluate(design: GripperDesign, target: _Target, slices: list[Slice], cands
     origins = (mid_x - offset)[:, None] * xg + (min_z - gap)[:, None] * zg
     poses = _poses(slices, cands[:, 0].astype(int), theta, origins)
     fits = width < room
-    keep = fits & (_lowest_z(design, poses, open_corners) >= -TABLE_TOL_MM)  # open gripper clear
+    clear = np.minimum(_lowest_z_points(poses, body.points_mm), _lowest_z(design, poses, open_links))
+    keep = fits & (clear >= -TABLE_TOL_MM)  # the open gripper clears the table
     kept = np.flatnonzero(keep)
     if rejections is not None:
         rejections[REJECTION_REASONS[0]] += int((~fits).sum())
         rejections[REJECTION_REASONS[1]] += int((fits & ~keep).sum())
     if not len(kept):
-        return []
+        return [], 0
     pts_list, nrm_list, seg_list = [], [], []
     for j, k in enumerate(kept.tolist()):
         sl = slices[int(cands[k, 0])]
@@ -273,17 +285,20 @@ def _evaluate(design: GripperDesign, target: _Target, slices: list[Slice], cands
         pts_list.append(np.stack([rel @ xg[k], rel @ zg[k]], axis=1))
         nrm_list.append(np.stack([sl.normals @ xg[k], sl.normals @ zg[k]], axis=1))
         seg_list.append(np.full(len(rel), j))
-    res = close_outlines(design, np.concatenate(pts_list), np.concatenate(nrm_list), np.concatenate(seg_list),
-                         len(kept), mechanism=mechanism)
+    points, segments = np.concatenate(pts_list), np.concatenate(seg_list)
+    res = close_outlines(design, points, np.concatenate(nrm_list), segments, len(kept), mechanism=mechanism)
+    # the outline must also clear the palm and the knuckles (their x-z outlines, conservative in y)
+    body_hit = np.zeros(len(kept), dtype=bool)
+    body_hit[segments[points_inside_outlines(points, body.outlines_xz_mm)]] = True
+    overlap = np.asarray(res.initial_overlap) | body_hit
     touches = np.asarray(res.contact_mask.any(axis=2))
-    ok = ~res.initial_overlap & ~res.fingers_collide & touches.all(axis=1)
+    ok = ~overlap & ~res.fingers_collide & touches.all(axis=1)
     idx = np.flatnonzero(ok)
     clear_before = len(idx)
     if len(idx):
-        links = link_rectangles(model, res.q_history_rad[idx]).reshape(len(idx), -1, 2)
+        links = link_outline_points(model, res.q_history_rad[idx]).reshape(len(idx), -1, 2)
         idx = idx[_lowest_z(design, poses[kept[idx]], links) >= -TABLE_TOL_MM]
     if rejections is not None:
-        overlap = np.asarray(res.initial_overlap)
         collide = ~overlap & np.asarray(res.fingers_collide)
         rejections[REJECTION_REASONS[2]] += int(overlap.sum())
         rejections[REJECTION_REASONS[3]] += int(collide.sum())
@@ -308,7 +323,7 @@ def _evaluate(design: GripperDesign, target: _Target, slices: list[Slice], cands
             end_reasons=(END_REASONS[res.end_code[j, 0]], END_REASONS[res.end_code[j, 1]]),
             friction_ratio=target.friction_ratio, quality=quality[i],
         ))
-    return grasps
+    return grasps, len(kept)
 
 
 def _poses(slices: list[Slice], idx: np.ndarray, theta: np.ndarray, origins: np.ndarray) -> np.ndarray:
@@ -326,22 +341,31 @@ def _poses(slices: list[Slice], idx: np.ndarray, theta: np.ndarray, origins: np.
     return T
 
 
-def _static_rectangles(design: GripperDesign) -> np.ndarray:
-    """Corners (3, 4, 2) in the gripper x-z plane of the palm body and both knuckles."""
-    h = design.link_thickness_mm / 2
-    half = design.palm_width_mm / 2 + h
-    palm = np.array([[-half, -PALM_DEPTH_MM], [half, -PALM_DEPTH_MM], [half, 0.0], [-half, 0.0]])
-    knuckles = []
-    for side in (-1.0, 1.0):
-        x = side * design.palm_width_mm / 2
-        knuckles.append(np.array([[x - h, 0.0], [x + h, 0.0], [x + h, design.knuckle_length_mm],
-                                  [x - h, design.knuckle_length_mm]]))
-    return np.stack([palm, *knuckles])
+#: Points on each printed link's rounded end around its joint (radius: half the link thickness).
+_JOINT_ROUND_POINTS = 12
+
+
+def link_outline_points(model: ClosingModel, q: np.ndarray) -> np.ndarray:
+    """Points (…, K, 2) in the gripper x-z plane bounding both fingers' links at joint angles q (…, 2, 2):
+    each link's rectangle corners and points on the rounded end it has around its joint."""
+    rects = link_rectangles(model, q)  # (…, 2, 2, 4, 2)
+    joints = 0.5 * (rects[..., 0, :] + rects[..., 3, :])  # (…, 2, 2, 2): each link's own joint
+    a = np.linspace(0.0, 2 * np.pi, _JOINT_ROUND_POINTS, endpoint=False)
+    ring = model.half_thickness_mm * np.stack([np.cos(a), np.sin(a)], axis=1)  # (R, 2)
+    round_ends = joints[..., None, :] + ring  # (…, 2, 2, R, 2)
+    pts = np.concatenate([rects, round_ends], axis=-2)
+    return pts.reshape(pts.shape[:-4] + (-1, 2))
+
+
+def _lowest_z_points(poses: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Lowest object-frame z per pose (C, 4, 4) of gripper-frame 3-D points (P, 3)."""
+    z_row = poses[:, 2]
+    return (points @ z_row[:, :3].T).min(axis=0) + z_row[:, 3]
 
 
 def _lowest_z(design: GripperDesign, poses: np.ndarray, corners: np.ndarray) -> np.ndarray:
-    """Lowest object-frame z per pose (C, 4, 4) of gripper-plane corners (C, K, 2) or (K, 2),
-    extruded ± half the link width along the gripper's y."""
+    """Lowest object-frame z per pose (C, 4, 4) of gripper-plane points (C, K, 2) or (K, 2) of the
+    links, extruded ± half the link width along the gripper's y."""
     z_row = poses[:, 2]
     corners = np.broadcast_to(corners, (len(poses),) + corners.shape[-2:])
     base = z_row[:, 3, None] + z_row[:, 0, None] * corners[..., 0] + z_row[:, 2, None] * corners[..., 1]

@@ -2,17 +2,18 @@
 
 For a deterministic sample of planned grasps per object, the gripper is put at the planned pose
 in the simulation (no placement jitter) and closed to motor stall on the free object; the
-planner's prediction (which links touch, the joint angles at the end of closing, the object held
-fixed) is compared with what the physics does.
+planner's prediction (which links touch, each finger's joint angles when it first touches and at
+the end of closing, the object held fixed) is compared with what the physics does.
 
 Frames: the grasps are planned on the object *as the simulation places it* (`start_layout(...)
 .placed`, e.g. a bottle laid on its side), so the planner's object frame is the frame of the
 simulated object body, and world_T_gripper = world_T_object(layout) @ object_T_gripper (mm -> m).
 The palm's URDF link frame is the planner's gripper frame.
 
-Skipped (counted, with a reason): grasps whose gripper would start inside the table in the
-simulation (the CAD gripper is bigger than the planner's palm box, `studio.grasp.planner
-.PALM_DEPTH_MM`), trials whose physics diverged, and objects on which the planner found no grasp.
+Skipped (counted, with a reason): grasps whose gripper would start inside the table or the
+object in the simulation (the planner checks the same CAD palm and knuckles, `studio.grasp
+.envelope`, so these should not occur beyond the collision hulls' thinning), trials whose physics
+diverged, and objects on which the planner found no grasp.
 """
 
 from __future__ import annotations
@@ -127,15 +128,24 @@ class CheckRow:
     #: the same, its part in the closing plane (gripper x-z): without the out-of-plane depth
     contact_error_inplane_mm: dict[str, float] = field(default_factory=dict)
     close_time_s: float = 0.0
+    #: each finger's joint angles (2, 2) when it first touched the object (NaN: that finger never did)
+    q_planner_contact_rad: np.ndarray = field(default_factory=lambda: np.full((2, 2), np.nan))
+    q_sim_contact_rad: np.ndarray = field(default_factory=lambda: np.full((2, 2), np.nan))
 
     def dq_deg(self) -> np.ndarray:
         return np.degrees(np.abs(self.q_sim_rad - self.q_planner_rad))
+
+    def dq_contact_deg(self) -> np.ndarray:
+        """|Δq| (2, 2) at each finger's first touch; NaN where either side never touched."""
+        return np.degrees(np.abs(self.q_sim_contact_rad - self.q_planner_contact_rad))
 
     def to_dict(self) -> dict[str, Any]:
         return {"object": self.object, "grasp_index": self.grasp_index, "planner_links": list(self.planner_links),
                 "sim_links": list(self.sim_links), "sim_touched": list(self.sim_touched),
                 "q_planner_deg": np.degrees(self.q_planner_rad).round(2).tolist(),
                 "q_sim_deg": np.degrees(self.q_sim_rad).round(2).tolist(),
+                "q_planner_contact_deg": np.degrees(self.q_planner_contact_rad).round(2).tolist(),
+                "q_sim_contact_deg": np.degrees(self.q_sim_contact_rad).round(2).tolist(),
                 "object_displacement_mm": self.object_displacement_mm,
                 "object_rotation_deg": self.object_rotation_deg, "outcome": self.outcome, "reason": self.reason,
                 "start_penetration_mm": self.start_penetration_mm, "contact_error_mm": dict(self.contact_error_mm),
@@ -155,6 +165,35 @@ class Skipped:
 
 def _pct(x: np.ndarray, q: float) -> float:
     return float(np.percentile(x, q)) if len(x) else math.nan
+
+
+def _finite(x: np.ndarray) -> np.ndarray:
+    return x[np.isfinite(x)]
+
+
+def planner_first_touch_q(grasp: Grasp) -> np.ndarray:
+    """(2, 2) each finger's joint angles at its first contact in the planner's closing (the first
+    history sample after its free motion ends); NaN for a finger that never touched."""
+    q = np.full((2, 2), np.nan)
+    for f in range(2):
+        free = np.asarray(grasp.free_mask[:, f], dtype=bool)
+        if not free.all():
+            q[f] = grasp.q_history_rad[int(np.argmin(free)), f]
+    return q
+
+
+def sim_first_touch_q(scene: Scene) -> np.ndarray:
+    """(2, 2) each finger's joint angles at the physics step its first link touched; NaN if none did."""
+    q_full = np.asarray(scene.q_full, dtype=float).reshape(-1, 2, 2)
+    t_full = np.asarray(scene.t_full, dtype=float)
+    q = np.full((2, 2), np.nan)
+    for f in range(2):
+        t = np.nanmin(scene.first_t[f]) if np.isfinite(scene.first_t[f]).any() else math.nan
+        if math.isfinite(t) and len(t_full):
+            # first_t is the time at the end of the step that made contact; q_full holds the start
+            k = int(np.clip(np.searchsorted(t_full, t - scene.dt + 1e-9), 0, len(t_full) - 1))
+            q[f] = q_full[k, f]
+    return q
 
 
 def _link_agreement(rows: Sequence[CheckRow], attr: str) -> dict[str, Any]:
@@ -189,6 +228,7 @@ class PlannerCheck:
     def summary(self) -> dict[str, Any]:
         rows = self.rows
         dq = np.array([r.dq_deg().reshape(4) for r in rows]).reshape(-1, 4)
+        dqc = np.array([r.dq_contact_deg().reshape(4) for r in rows]).reshape(-1, 4)
         disp = np.array([r.object_displacement_mm for r in rows])
         errs = np.array([e for r in rows for e in r.contact_error_mm.values()])
         errs_plane = np.array([e for r in rows for e in r.contact_error_inplane_mm.values()])
@@ -208,6 +248,10 @@ class PlannerCheck:
             "dq_deg": {name: {"median": _pct(dq[:, k], 50), "p90": _pct(dq[:, k], 90)}
                        for k, name in enumerate(LINKS)},
             "dq_deg_all": {"median": _pct(dq.reshape(-1), 50), "p90": _pct(dq.reshape(-1), 90)},
+            "dq_contact_deg": {name: {"median": _pct(_finite(dqc[:, k]), 50), "p90": _pct(_finite(dqc[:, k]), 90),
+                                      "count": int(np.isfinite(dqc[:, k]).sum())} for k, name in enumerate(LINKS)},
+            "dq_contact_deg_all": {"median": _pct(_finite(dqc.reshape(-1)), 50),
+                                   "p90": _pct(_finite(dqc.reshape(-1)), 90)},
             "object_displacement_mm": {"median": _pct(disp, 50), "p90": _pct(disp, 90),
                                        "max": float(disp.max()) if len(disp) else math.nan},
             "contact_error_mm": {"count": int(len(errs)), "median": _pct(errs, 50), "p90": _pct(errs, 90),
@@ -235,9 +279,12 @@ class PlannerCheck:
             lines.append(f"| {name} | {a['agreement']:.0%} | {a['both']} | {a['planner_only']} | {a['sim_only']} | "
                          f"{a['neither']} | {e['agreement']:.0%} |")
         lines.append(f"| all four | {la['all_links_agree']:.0%} | | | | | {le['all_links_agree']:.0%} |")
-        lines += ["", "| joint | median abs dq [deg] | p90 abs dq [deg] |", "|---|---:|---:|"]
+        lines += ["", "| joint | abs dq at first touch, median [deg] | p90 | fingers | abs dq at stall, median [deg] "
+                  "| p90 |", "|---|---:|---:|---:|---:|---:|"]
         for name, v in s["dq_deg"].items():
-            lines.append(f"| {name} | {v['median']:.1f} | {v['p90']:.1f} |")
+            c = s["dq_contact_deg"][name]
+            lines.append(f"| {name} | {c['median']:.1f} | {c['p90']:.1f} | {c['count']} | {v['median']:.1f} | "
+                         f"{v['p90']:.1f} |")
         d, c = s["object_displacement_mm"], s["contact_error_mm"]
         lines += ["", f"Object moved (planner: 0): median {d['median']:.1f} mm, p90 {d['p90']:.1f} mm, max "
                       f"{d['max']:.1f} mm. Contact location, links touching in both (object frame): median "
@@ -316,7 +363,8 @@ def _run_one(design: GripperDesign, obj: Any, layout: StartLayout, grasp: Grasp,
             q_sim_rad=q_sim, object_displacement_mm=float(np.linalg.norm(p1 - p0)) * 1e3,
             object_rotation_deg=float(np.degrees(rot.magnitude())), outcome=outcome, reason=reason,
             start_penetration_mm=start_pen, contact_error_mm=errors, contact_error_inplane_mm=inplane,
-            close_time_s=float(metrics.get("close_time_s", scene.t - SETTLE_S)))
+            close_time_s=float(metrics.get("close_time_s", scene.t - SETTLE_S)),
+            q_planner_contact_rad=planner_first_touch_q(grasp), q_sim_contact_rad=sim_first_touch_q(scene))
     finally:
         scene.close_world()
 

@@ -1,0 +1,70 @@
+"""The gripper's rigid body (palm and both knuckles) as the planner sees it, from the CAD parts (mm).
+
+Gripper frame (`cad.assembly`): palm face at z = 0, fingers along +z when open, joint axes along y.
+The palm, with its motor housings and flange boss behind the face, and the two knuckles bolted
+to it never move relative to each other; the planner checks them against the table and the
+object as the convex hulls of the printed parts at draft resolution, so what the planner rejects
+is what the simulation (which loads the same parts as collision hulls) would hit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from scipy.spatial import ConvexHull
+
+from cad.assembly import assemble
+from cad.part import build_part
+from studio.design import GripperDesign
+
+#: The rigid body's parts, by their instance names in `cad.assembly`.
+BODY_INSTANCES: tuple[tuple[str, str], ...] = (("palm", "palm"), ("finger_0_knuckle", "knuckle"),
+                                               ("finger_1_knuckle", "knuckle"))
+
+
+@dataclass(frozen=True)
+class BodyEnvelope:
+    """Hull vertices (P, 3) of each rigid part in the gripper frame, and each one's x-z outline."""
+
+    hulls_mm: tuple[np.ndarray, ...]
+    #: per part, the convex polygon (counter-clockwise, (k, 2)) of its hull projected on x-z
+    outlines_xz_mm: tuple[np.ndarray, ...]
+
+    @property
+    def points_mm(self) -> np.ndarray:
+        return np.concatenate(self.hulls_mm)
+
+
+def body_envelope(design: GripperDesign) -> BodyEnvelope:
+    """The palm and both knuckles of a design (cached per design)."""
+    return _body_envelope(design)
+
+
+@lru_cache(maxsize=64)
+def _body_envelope(design: GripperDesign) -> BodyEnvelope:
+    poses = assemble(design, np.zeros((2, 2)))
+    hulls, outlines = [], []
+    for instance, part_name in BODY_INSTANCES:
+        part = build_part(design, part_name, "draft")
+        v = np.asarray(part.mesh.convex_hull.vertices, dtype=float)
+        T = poses[instance]
+        v = v @ T[:3, :3].T + T[:3, 3]
+        hulls.append(v)
+        xz = v[:, [0, 2]]
+        outlines.append(xz[ConvexHull(xz).vertices])  # qhull gives 2-D hull vertices counter-clockwise
+    return BodyEnvelope(tuple(hulls), tuple(outlines))
+
+
+def points_inside_outlines(points: np.ndarray, outlines: tuple[np.ndarray, ...], margin_mm: float = 0.0) -> np.ndarray:
+    """Whether each 2-D point (…, 2) lies inside any of the convex outlines, by more than `margin_mm`."""
+    pts = np.asarray(points, dtype=float)
+    inside = np.zeros(pts.shape[:-1], dtype=bool)
+    for poly in outlines:
+        edge = np.roll(poly, -1, axis=0) - poly
+        normal = np.stack([edge[:, 1], -edge[:, 0]], axis=1)  # outward for a counter-clockwise polygon
+        normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+        dist = np.einsum("...kj,kj->...k", pts[..., None, :] - poly, normal)
+        inside |= (dist < -margin_mm).all(axis=-1)
+    return inside
