@@ -230,7 +230,8 @@ def test_the_regression_without_free_motion_says_so() -> None:
 
 # ---------------------------------------------------------------- on the real grasp planner
 
-SMALL_OBJECTS = ("tennis_ball", "mug")
+#: small, quick objects that the default design also wraps (balls are only pinched from above)
+SMALL_OBJECTS = ("apple", "mug")
 
 
 def test_annealing_on_a_small_pool_stays_in_bounds_and_beats_its_seed() -> None:

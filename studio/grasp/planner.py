@@ -59,8 +59,11 @@ REJECTION_REASONS: tuple[str, ...] = (
     "a finger cannot wrap (no contact)",
     "gripper dips below the table while closing",
 )
-#: Allowed dip of the gripper below the table plane.
-TABLE_TOL_MM = 1e-6
+#: The gripper's lowest point must stay this far above the table: a real arm's approach leaves
+#: some clearance, the printed links' rounded ends reach ~0.3 mm beyond the planner's outlines,
+#: and pybullet inflates every convex hull by its 1 mm collision margin (measured: a hull 2 mm
+#: above the table reports a 1.0 mm gap, a box 2.0 mm), so a grasp meant to start clear does.
+TABLE_CLEARANCE_MM = 1.5
 #: Candidates are drawn in batches of at least this many (and at most MAX_BATCH).
 MIN_BATCH = 48
 MAX_BATCH = 4096
@@ -271,7 +274,7 @@ def _evaluate(design: GripperDesign, target: _Target, slices: list[Slice], cands
     poses = _poses(slices, cands[:, 0].astype(int), theta, origins)
     fits = width < room
     clear = np.minimum(_lowest_z_points(poses, body.points_mm), _lowest_z(design, poses, open_links))
-    keep = fits & (clear >= -TABLE_TOL_MM)  # the open gripper clears the table
+    keep = fits & (clear >= TABLE_CLEARANCE_MM)  # the open gripper clears the table
     kept = np.flatnonzero(keep)
     if rejections is not None:
         rejections[REJECTION_REASONS[0]] += int((~fits).sum())
@@ -297,7 +300,7 @@ def _evaluate(design: GripperDesign, target: _Target, slices: list[Slice], cands
     clear_before = len(idx)
     if len(idx):
         links = link_outline_points(model, res.q_history_rad[idx]).reshape(len(idx), -1, 2)
-        idx = idx[_lowest_z(design, poses[kept[idx]], links) >= -TABLE_TOL_MM]
+        idx = idx[_lowest_z(design, poses[kept[idx]], links) >= TABLE_CLEARANCE_MM]
     if rejections is not None:
         collide = ~overlap & np.asarray(res.fingers_collide)
         rejections[REJECTION_REASONS[2]] += int(overlap.sum())

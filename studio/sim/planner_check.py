@@ -323,8 +323,8 @@ def _run_one(design: GripperDesign, obj: Any, layout: StartLayout, grasp: Grasp,
     try:
         table = _penetration_m(scene, scene.world.table_id)
         if table > TABLE_PENETRATION_TOL_M:
-            return Skipped(name, index, f"gripper starts below the table: {table * 1e3:.1f} mm deep (the CAD "
-                                        "gripper against the planner's palm box and link rectangles)")
+            return Skipped(name, index, f"gripper starts below the table: {table * 1e3:.1f} mm deep (the "
+                                        "collision hulls against the planner's CAD palm and link outlines)")
         start_pen = _penetration_m(scene, scene.object_id) * 1e3
         if start_pen > OBJECT_PENETRATION_TOL_M * 1e3:
             return Skipped(name, index, f"gripper starts inside the object: {start_pen:.1f} mm deep (the CAD palm "
@@ -406,7 +406,8 @@ def check_planner(design: GripperDesign, objects: Sequence[Any], *, grasps_per_o
                              mechanism=mech)
         name = object_name(obj)
         if not grasps:
-            skipped.append(Skipped(name, -1, "no planned grasp: the planner found none on this object"))
+            skipped.append(Skipped(name, -1, "no planned grasp: the planner found none on this object as the "
+                                             "simulation places it (elongated objects laid on their side)"))
             done += grasps_per_object
             if progress is not None:
                 progress(done, wanted)
