@@ -16,10 +16,13 @@ What is reconstructed, step by step:
    contact points and inward normals on the outline, joint angles and their history.
 5. Lift to 3-D (gripper pose `object_T_gripper`, contacts in the object frame, each at the
    out-of-plane depth of the cross-section it lies on) and reject candidates whose fingers
-   overlap each other, that leave a finger without contact, or whose palm, knuckles or links dip
-   below the table (the object frame's z = 0 plane) in the open pose or anywhere along the
-   closing. Out-of-plane collisions with the object are excluded by construction: the outline is
-   the union of the cross-sections across the link width (`studio.grasp.slicing`).
+   overlap each other, that leave a finger without contact, whose outline enters the palm or a
+   knuckle, or whose palm, knuckles or links come within TABLE_CLEARANCE_MM of the table (the
+   object frame's z = 0 plane) in the open pose or anywhere along the closing. The palm (with its
+   motors and flange boss) and the knuckles are the CAD parts' convex hulls
+   (`studio.grasp.envelope`), the links their rectangles with rounded joint ends. Out-of-plane
+   collisions of the links with the object are excluded by construction: the outline is the
+   union of the cross-sections across the link width (`studio.grasp.slicing`).
 6. Score each grasp with the wrench-space quality (`studio.grasp.quality`).
 
 Not in the reconstruction: the approach motion itself (only the open and closing configurations
@@ -230,7 +233,9 @@ def _draw(rng: np.random.Generator, angles: list[np.ndarray], n: int, finger_len
 
     The slice is uniform over the fitting slices, the approach angle uniform within the angle bins
     where that slice fits, the palm gap uniform in [PALM_GAP_MIN_MM, PALM_GAP_MAX_RATIO x finger
-    length] and the lateral offset uniform over the room left between the open fingers.
+    length] (up to the whole finger: an object lower than the palm is wide can only be reached
+    from above with the palm high and pinched by the fingertips) and the lateral offset uniform
+    over the room left between the open fingers.
     """
     idx = rng.integers(0, len(angles), n)
     pick = rng.random(n)

@@ -1,6 +1,7 @@
 """Benchmark: wall time and real-time factor of a 2 s close+lift trial at the simulation recipe.
 
-Run: `python tests/bench/bench_sim.py [--rounds N] [--object NAME]`. Not collected by pytest.
+Run: `python tests/bench/bench_sim.py [--rounds N] [--object NAME] [--time-step-ms DT]
+[--solver-iterations N]`. Not collected by pytest.
 The trial is the library's empty PET bottle lying on the table, default design, movable pulley:
 closing to stall, then lift and shake, truncated at 2 s of simulated time. Prints the median and
 range over rounds, the time per physics step, and the setup cost (URDF load, object hulls).
@@ -19,11 +20,11 @@ from studio.sim import trial as sim_trial
 from studio.sim import world as sim_world
 
 
-def one_round(design: GripperDesign, obj: object, sim_seconds: float,
-              iterations: int) -> tuple[float, float, float, int]:
+def one_round(design: GripperDesign, obj: object, sim_seconds: float, iterations: int,
+              time_step_s: float = sim_world.TIME_STEP_S) -> tuple[float, float, float, int]:
     """(setup wall s, physics wall s, physics CPU s, physics steps) of one truncated close+lift."""
     t0 = time.perf_counter()
-    scene = sim_trial.Scene(design, obj, seed=0, solver_iterations=iterations)
+    scene = sim_trial.Scene(design, obj, seed=0, solver_iterations=iterations, time_step_s=time_step_s)
     t1 = time.perf_counter()
     c1 = time.process_time()
     try:
@@ -53,18 +54,21 @@ def main() -> None:
     ap.add_argument("--object", default="pet_bottle_500ml_empty")
     ap.add_argument("--seconds", type=float, default=2.0)
     ap.add_argument("--solver-iterations", type=int, default=sim_world.SOLVER_ITERATIONS)
+    ap.add_argument("--time-step-ms", type=float, default=sim_world.TIME_STEP_S * 1e3,
+                    help="physics step (the recipe: 1 ms; see the README for what larger steps break)")
     args = ap.parse_args()
+    dt = args.time_step_ms * 1e-3
     design, obj = GripperDesign(), get_object(args.object)
-    one_round(design, obj, 0.2, args.solver_iterations)  # warm caches: URDF file, object hulls
+    one_round(design, obj, 0.2, args.solver_iterations, dt)  # warm caches: URDF file, object hulls
     setups, walls, cpus, steps = [], [], [], 0
     for _ in range(args.rounds):
-        s, w, cpu, steps = one_round(design, obj, args.seconds, args.solver_iterations)
+        s, w, cpu, steps = one_round(design, obj, args.seconds, args.solver_iterations, dt)
         setups.append(s)
         walls.append(w)
         cpus.append(cpu)
     med = statistics.median(walls)
     cpu_med = statistics.median(cpus)
-    print(f"close+lift {args.seconds:.1f} s of {args.object}, dt {sim_world.TIME_STEP_S * 1e3:g} ms, "
+    print(f"close+lift {args.seconds:.1f} s of {args.object}, dt {dt * 1e3:g} ms, "
           f"{args.solver_iterations} solver iterations, {args.rounds} rounds")
     print(f"  physics wall {med:.3f} s (min {min(walls):.3f}, max {max(walls):.3f}) for {steps} steps: "
           f"{med / steps * 1e6:.0f} us/step")
