@@ -369,3 +369,14 @@ def test_rejected_candidates_are_counted_by_reason_and_do_not_change_the_grasps(
     assert sum(counts.values()) > 0
     # long fingers on a narrow palm: some closings end with the fingers overlapping (paper Fig. 8b)
     assert counts["fingers collide"] > 0
+
+
+def test_contact_normals_stay_unit_where_a_patch_has_no_direction_of_its_own():
+    """Found by the optimiser: on this design the foam cylinder gave a contact patch whose outline
+    normals cancel, and the normalised sum was 0/0 (NaN reached qhull). The face's normal is taken."""
+    design = GripperDesign(knuckle_length_mm=34.4, proximal_length_mm=69.5, distal_length_mm=32.5)
+    with np.errstate(invalid="raise", divide="raise"):
+        grasps = plan_grasps(design, get_object("foam_cylinder"), num_grasps=42, seed=0)
+    assert len(grasps) == 42
+    n = np.concatenate([g.contact_normals for g in grasps])
+    np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-9)

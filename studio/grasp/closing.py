@@ -166,19 +166,24 @@ def _segment_min(values: np.ndarray, seg: np.ndarray, num: int) -> np.ndarray:
 
 
 def _patch(points, normals, seg, member, num):
-    """Mean point and summed (unit) normal of the member points of each segment."""
+    """Mean point, summed (unit) normal and normal coherence |Σn|/count (1: all alike, ~0: they
+    cancel, as on both faces of a thin wall) of the member points of each segment."""
     w = member.astype(float)
     cnt = np.bincount(seg, weights=w, minlength=num)
     p = np.stack([np.bincount(seg, weights=w * points[:, i], minlength=num) for i in (0, 1)], axis=1)
     n = np.stack([np.bincount(seg, weights=w * normals[:, i], minlength=num) for i in (0, 1)], axis=1)
     p = p / np.maximum(cnt, 1)[:, None]
-    n = n / np.maximum(np.linalg.norm(n, axis=1), 1e-12)[:, None]
-    return p, n
+    norm = np.linalg.norm(n, axis=1)
+    n = n / np.maximum(norm, 1e-12)[:, None]
+    return p, n, norm / np.maximum(cnt, 1)
 
 
 #: Within this distance of a link's far end a contact patch may be the link's corner on the
 #: object (two outline spacings: the patch a corner cuts in one bisection step).
 END_ZONE_MM = 3.0
+#: Below this |Σn|/count the outline normals of a contact patch disagree too much to give it a
+#: direction (0.5: a spread of about ±60°).
+MIN_PATCH_COHERENCE = 0.5
 #: Slack of the face-normal-in-patch-cone test [rad] (outline resampling, bisection tolerance).
 CONE_SLACK_RAD = np.radians(3.0)
 
@@ -283,7 +288,9 @@ def _close_finger0(m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.nd
     r1 = np.hypot(rx, rz)
     member = prox_first[seg] & (phi_e <= phi_p[seg] + PATCH_TOL_MM / np.maximum(r1, 1.0))
     member_prox = member
-    p, n = _patch(pts, nrm, seg, member, num)
+    p, n, coh = _patch(pts, nrm, seg, member, num)
+    coherence = np.zeros((num, 2))
+    coherence[:, 0] = coh
     mask[:, 0] = prox_first
     cpoint[:, 0], cnormal[:, 0] = p, n
     d1 = np.stack([np.sin(q_event[:, 0]), np.cos(q_event[:, 0])], axis=1)
@@ -295,7 +302,8 @@ def _close_finger0(m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.nd
     sel = np.flatnonzero(dist_first[seg])
     member[sel] = distal_hits(s_d[seg[sel]], sel)
     member_dist = member
-    p, n = _patch(pts, nrm, seg, member, num)
+    p, n, coh = _patch(pts, nrm, seg, member, num)
+    coherence[:, 1] = np.where(dist_first, coh, 0.0)
     mask[:, 1] = dist_first
     cpoint[:, 1] = np.where(dist_first[:, None], p, 0.0)
     cnormal[:, 1] = np.where(dist_first[:, None], n, 0.0)
@@ -318,7 +326,8 @@ def _close_finger0(m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.nd
     r2 = np.hypot(rel_x, rel_z)
     member = b_hit[seg] & (d_e <= d_min[seg] + PATCH_TOL_MM / np.maximum(r2, 1.0))
     member_dist = member_dist | member  # a candidate's distal touches first or in phase B, never both
-    p, n = _patch(pts, nrm, seg, member, num)
+    p, n, coh = _patch(pts, nrm, seg, member, num)
+    coherence[:, 1] = np.where(b_hit, coh, coherence[:, 1])
     phi2c = q_event[:, 0] + q2_b
     d2c = np.stack([np.sin(phi2c), np.cos(phi2c)], axis=1)
     mask[:, 1] |= b_hit
@@ -341,7 +350,10 @@ def _close_finger0(m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.nd
     near_end = (calong >= lengths[None, :] - END_ZONE_MM) & (calong < lengths[None, :] - PATCH_TOL_MM)
     in_cone = np.stack([_face_normal_in_patch_cone(nrm, seg, mb, face_n[:, k], num)
                         for k, mb in enumerate((member_prox, member_dist))], axis=1)
-    cnormal = np.where((mask & (on_face | (near_end & in_cone)))[..., None], face_n, cnormal)
+    # a patch whose outline normals cancel (both faces of a thin wall, a sharp edge) has no
+    # direction of its own: the face pushes along its normal there too
+    incoherent = coherence < MIN_PATCH_COHERENCE
+    cnormal = np.where((mask & (on_face | (near_end & in_cone) | incoherent))[..., None], face_n, cnormal)
 
     end = np.where(prox_first, np.where(b_hit, 1, 3), np.where(dist_first, 2, 0))
 
