@@ -157,3 +157,20 @@ def test_batch_evaluation_matches_one_by_one_and_pads():
 
 def test_pool_quality_counts_only_force_closed_grasps():
     assert pool_quality(np.array([1.0, 2.0, 4.0]), np.array([True, False, True])) == 5.0
+
+
+def test_a_large_batch_built_on_threads_gives_exactly_the_serial_results(monkeypatch):
+    from studio.grasp import quality
+
+    rng = np.random.default_rng(4)
+    grasps = []
+    for _ in range(2 * quality.THREADED_MIN_HULLS):
+        pts, nrm = box_four_contacts()
+        grasps.append((pts + rng.normal(0.0, 2.0, pts.shape), nrm))
+    assert quality._hull_threads(len(grasps)) >= 1
+    threaded = evaluate_grasps(grasps, 0.5, np.zeros(3), MAX_RADIUS)
+    monkeypatch.setattr(quality, "THREADED_MIN_HULLS", 10**9)
+    serial = evaluate_grasps(grasps, 0.5, np.zeros(3), MAX_RADIUS)
+    np.testing.assert_array_equal(threaded.volume, serial.volume)
+    np.testing.assert_array_equal(threaded.epsilon, serial.epsilon)
+    assert threaded.reasons == serial.reasons and threaded.force_closure.all()

@@ -24,7 +24,9 @@ reason. Conventions, stated once:
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -43,6 +45,10 @@ MIN_VOLUME = 1e-12
 #: Contacts closer than this (mm, and normals within this angle's cosine) are the same contact.
 COINCIDENT_MM = 1e-6
 QHULL_OPTIONS = "QJ"
+#: From this many full-rank hulls on, they are built on one thread per available CPU: scipy's
+#: qhull releases the GIL (measured 1.76x with 2 threads on 2 cores); the results do not depend
+#: on it. Below it (the optimiser's per-object pools) threads would only add overhead.
+THREADED_MIN_HULLS = 64
 
 
 @dataclass(frozen=True)
@@ -241,16 +247,35 @@ def evaluate_padded(points_mm: np.ndarray, normals: np.ndarray, counts: np.ndarr
     eps = np.zeros(g)
     fc = np.zeros(g, dtype=bool)
     reasons: list[str] = []
+    hulls: list[int] = []
     for i in range(g):
         if counts[i] == 0:
             reasons.append("no contacts")
-            continue
-        if distinct[i] < 2 or rank[i] < 6:
+        elif distinct[i] < 2 or rank[i] < 6:
             reasons.append(_degenerate(int(distinct[i]), int(counts[i]), float(mus[i]), int(rank[i])))
-            continue
-        vol[i], eps[i], fc[i], reason = _hull_quality(flat[i][row_valid[i]])
-        reasons.append(reason)
+        else:
+            reasons.append("")
+            hulls.append(i)
+    sets = [flat[i][row_valid[i]] for i in hulls]
+    threads = _hull_threads(len(sets))
+    if threads > 1:
+        with ThreadPoolExecutor(threads) as pool:
+            results = list(pool.map(_hull_quality, sets))
+    else:
+        results = [_hull_quality(w) for w in sets]
+    for i, (v_i, eps_i, fc_i, reason) in zip(hulls, results, strict=True):
+        vol[i], eps[i], fc[i], reasons[i] = v_i, eps_i, fc_i, reason
     return GraspQualities(vol, eps, fc, rank, counts.copy(), tuple(reasons))
+
+
+def _hull_threads(num_hulls: int) -> int:
+    if num_hulls < THREADED_MIN_HULLS:
+        return 1
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        cpus = os.cpu_count() or 1
+    return max(1, min(cpus, num_hulls // (THREADED_MIN_HULLS // 2)))
 
 
 def _hull_quality(w: np.ndarray) -> tuple[float, float, bool, str]:

@@ -99,6 +99,15 @@ def main() -> None:
     raw, _ = _timed(lambda: [ConvexHull(w, qhull_options="QJ").volume for w in sets], args.repeats, "bare qhull")
     print(f"  bare qhull on its {len(sets)} full-rank wrench sets: {raw:.3f} s "
           f"(overhead of rank checks, degenerate cases and reasons: {q_time - raw:+.3f} s)")
+    # the hard case: only the pool's 3- and 4-contact grasps (full-rank hulls), cycled to 760
+    many = np.flatnonzero(cnt >= 3)
+    if len(many):
+        hard = many[np.arange(PAPER_POOL) % len(many)]
+        h_time, hq = _timed(lambda: evaluate_padded(pts[hard], nrm[hard], cnt[hard], mu[hard], centres[hard],
+                                                    radii[hard]), args.repeats, f"{PAPER_POOL} of 3-4 contacts")
+        print(f"quality alone, {PAPER_POOL} grasps of 3-4 contacts only ({int((hq.rank == 6).sum())} full-rank): "
+              f"{h_time:.3f} s = {PAPER_POOL / h_time:.0f} grasps/s (target <= 1.0 s) "
+              f"{'OK' if h_time <= 1.0 else 'OVER TARGET'}")
     for k in (2, 3, 4):
         sel = np.flatnonzero(cnt == k)
         if len(sel):
