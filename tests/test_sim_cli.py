@@ -52,3 +52,15 @@ def test_compare_writes_csv_and_markdown_with_one_row_per_object_and_mechanism(t
     assert len(csv_lines) == 3 and csv_lines[0].startswith("object,mass_g,mechanism")
     md = (tmp_path / "comparison.md").read_text()
     assert "| golf_ball |" in md and "movable_pulley" in md
+
+
+@pytest.mark.slow
+def test_simulate_json_on_a_real_stdout_is_only_json():
+    """pybullet prints "argv[0]=" from C on every connect; a pipe must still carry nothing but JSON."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "studio.cli", "simulate", "--object", "ping_pong_ball",
+                           "--trial", "close", "--json"], capture_output=True, text=True, timeout=300, check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["object"] == "ping_pong_ball"

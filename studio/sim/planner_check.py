@@ -18,12 +18,9 @@ diverged, and objects on which the planner found no grasp.
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
-import sys
 import zlib
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -79,25 +76,6 @@ def grasp_scene(design: GripperDesign, obj: Any, layout: StartLayout, grasp: Gra
     """A close-trial scene with the gripper at the planned pose and the object placed without jitter."""
     return Scene(design, obj, mechanism=mechanism, seed=seed, gripper_pose=gripper_pose(layout, grasp), jitter=False,
                  approach=approach)
-
-
-@contextlib.contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """Silence pybullet's C-level "argv[0]=" line on connect, so that `--json` output stays JSON."""
-    try:
-        fd = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):  # captured or replaced stdout: nothing to protect
-        yield
-        return
-    sys.stdout.flush()
-    saved = os.dup(fd)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), fd)
-            yield
-    finally:
-        os.dup2(saved, fd)
-        os.close(saved)
 
 
 def _penetration_m(scene: Scene, other: int) -> float:
@@ -316,8 +294,7 @@ def _run_one(design: GripperDesign, obj: Any, layout: StartLayout, grasp: Grasp,
              seed: int, approach: str) -> CheckRow | Skipped:
     name = grasp.object_name
     try:
-        with _quiet_stdout():
-            scene = grasp_scene(design, obj, layout, grasp, mechanism=mechanism, seed=seed, approach=approach)
+        scene = grasp_scene(design, obj, layout, grasp, mechanism=mechanism, seed=seed, approach=approach)
     except SimulationError as exc:
         return Skipped(name, index, f"scene: {exc}")
     try:

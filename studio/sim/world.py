@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
+import sys
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -78,6 +80,25 @@ def gripper_urdf(design: GripperDesign, resolution: str = "draft") -> Path:
     return path
 
 
+@contextlib.contextmanager
+def quiet_stdout() -> Iterator[None]:
+    """Silence pybullet's C-level "argv[0]=" line on connect, so that `--json` output stays JSON."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # captured or replaced stdout: nothing to protect
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(fd)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), fd)
+            yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
 @dataclass(frozen=True)
 class BodyPose:
     position_m: np.ndarray  # (3,)
@@ -95,7 +116,8 @@ class World:
     def __init__(self, time_step_s: float = TIME_STEP_S, solver_iterations: int = SOLVER_ITERATIONS) -> None:
         self.time_step_s = float(time_step_s)
         self.solver_iterations = int(solver_iterations)
-        self.client = BulletClient(connection_mode=pb.DIRECT)
+        with quiet_stdout():
+            self.client = BulletClient(connection_mode=pb.DIRECT)
         c = self.client
         c.setPhysicsEngineParameter(fixedTimeStep=self.time_step_s, numSolverIterations=self.solver_iterations,
                                     deterministicOverlappingPairs=1)
