@@ -167,7 +167,8 @@ def test_a_large_batch_built_on_threads_gives_exactly_the_serial_results(monkeyp
     for _ in range(2 * quality.THREADED_MIN_HULLS):
         pts, nrm = box_four_contacts()
         grasps.append((pts + rng.normal(0.0, 2.0, pts.shape), nrm))
-    assert quality._hull_threads(len(grasps)) >= 1
+    monkeypatch.setattr(quality.os, "sched_getaffinity", lambda _pid: {0, 1}, raising=False)
+    assert quality._hull_threads(len(grasps)) == 2  # the threaded path, whatever this machine has
     threaded = evaluate_grasps(grasps, 0.5, np.zeros(3), MAX_RADIUS)
     monkeypatch.setattr(quality, "THREADED_MIN_HULLS", 10**9)
     serial = evaluate_grasps(grasps, 0.5, np.zeros(3), MAX_RADIUS)

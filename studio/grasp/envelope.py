@@ -37,13 +37,9 @@ class BodyEnvelope:
         return np.concatenate(self.hulls_mm)
 
 
+@lru_cache(maxsize=64)
 def body_envelope(design: GripperDesign) -> BodyEnvelope:
     """The palm and both knuckles of a design (cached per design)."""
-    return _body_envelope(design)
-
-
-@lru_cache(maxsize=64)
-def _body_envelope(design: GripperDesign) -> BodyEnvelope:
     poses = assemble(design, np.zeros((2, 2)))
     hulls, outlines = [], []
     for instance, part_name in BODY_INSTANCES:
@@ -57,8 +53,8 @@ def _body_envelope(design: GripperDesign) -> BodyEnvelope:
     return BodyEnvelope(tuple(hulls), tuple(outlines))
 
 
-def points_inside_outlines(points: np.ndarray, outlines: tuple[np.ndarray, ...], margin_mm: float = 0.0) -> np.ndarray:
-    """Whether each 2-D point (…, 2) lies inside any of the convex outlines, by more than `margin_mm`."""
+def points_inside_outlines(points: np.ndarray, outlines: tuple[np.ndarray, ...]) -> np.ndarray:
+    """Whether each 2-D point (…, 2) lies strictly inside any of the convex outlines."""
     pts = np.asarray(points, dtype=float)
     inside = np.zeros(pts.shape[:-1], dtype=bool)
     for poly in outlines:
@@ -66,5 +62,5 @@ def points_inside_outlines(points: np.ndarray, outlines: tuple[np.ndarray, ...],
         normal = np.stack([edge[:, 1], -edge[:, 0]], axis=1)  # outward for a counter-clockwise polygon
         normal /= np.linalg.norm(normal, axis=1, keepdims=True)
         dist = np.einsum("...kj,kj->...k", pts[..., None, :] - poly, normal)
-        inside |= (dist < -margin_mm).all(axis=-1)
+        inside |= (dist < 0.0).all(axis=-1)
     return inside

@@ -46,8 +46,9 @@ MIN_VOLUME = 1e-12
 COINCIDENT_MM = 1e-6
 QHULL_OPTIONS = "QJ"
 #: From this many full-rank hulls on, they are built on one thread per available CPU: scipy's
-#: qhull releases the GIL (measured 1.76x with 2 threads on 2 cores); the results do not depend
-#: on it. Below it (the optimiser's per-object pools) threads would only add overhead.
+#: qhull releases the GIL for part of its work (2 threads on 2 cores: 1.3x on bench_grasp's
+#: all-hull 760 pool); the results do not depend on it. Below it (the optimiser's per-object
+#: pools) threads would only add overhead.
 THREADED_MIN_HULLS = 64
 
 
