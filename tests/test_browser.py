@@ -26,6 +26,9 @@ pytestmark = pytest.mark.browser
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
         "--disable-sync", "--no-first-run", "--disable-quic"]
+# Every action may wait this long: on a loaded 2-core CI machine software WebGL starves the renderer, and
+# Playwright's 30 s default was seen to run out while one visible number box was being resolved.
+ACTION_TIMEOUT_MS = 120_000
 MESH_LENGTH_JS = """(name) => {
   const node = window.__viserMutable && window.__viserMutable.nodeRefFromName[name];
   if (!node) return null;
@@ -57,7 +60,9 @@ def browser() -> Iterator:
 
 @pytest.fixture(scope="module")
 def app(tmp_path_factory) -> Iterator[StudioApp]:
-    a = StudioApp(port=0, designs_dir=tmp_path_factory.mktemp("designs"), settle_s=0.2)
+    # Simple lighting: Chromium here renders WebGL in software, where the environment map alone freezes the
+    # page for ~7 s after load; what these tests check (panels, meshes, downloads, replay) does not need it.
+    a = StudioApp(port=0, designs_dir=tmp_path_factory.mktemp("designs"), settle_s=0.2, lighting="simple")
     yield a
     a.stop()
 
@@ -65,6 +70,7 @@ def app(tmp_path_factory) -> Iterator[StudioApp]:
 def _open(browser, app: StudioApp):
     before = set(app.tabs)
     page = browser.new_page()
+    page.set_default_timeout(ACTION_TIMEOUT_MS)
     page.goto(f"{app.url}?fixedDpr=1")
     page.wait_for_function("() => !document.body.innerText.includes('Connecting...')", timeout=120_000)
     page.get_by_text("Proximal length [mm]").first.wait_for(timeout=120_000)
@@ -85,6 +91,7 @@ def _slider_row(page, label: str):
 def _type_number(box, text: str) -> None:
     """Type into a number box. Focus, not click: under a loaded software-WebGL page a click can hang in
     Playwright's wait for navigations after the click itself was done."""
+    box.wait_for(state="visible")
     box.focus()
     box.select_text()
     box.fill(text)
@@ -106,6 +113,12 @@ def test_the_page_connects_and_shows_the_generated_panels_and_the_readout(browse
         for group in ("Links", "Pulleys & springs", "Motor & tendon", "Mechanism", "Print"):
             assert page.get_by_text(group, exact=True).count() >= 1
         page.get_by_text("pulley ratio").first.wait_for(timeout=30_000)
+        scene_environment = page.evaluate("""() => {
+          let o = window.__viserMutable.nodeRefFromName['/gripper/finger_0_proximal'];
+          while (o.parent) o = o.parent;
+          return o.isScene ? (o.environment === null ? 'none' : 'map') : 'no scene';
+        }""")
+        assert scene_environment == "none"  # the fixture's lighting="simple" reached the browser
         part = _tab.session.parts()["proximal"]
         assert _mesh_length_mm(page, "/gripper/finger_0_proximal") == pytest.approx(part.extents.max(), abs=0.2)
     finally:

@@ -483,3 +483,30 @@ def test_a_replay_with_the_pick_place_arm_draws_every_arm_link_in_grey_and_poses
     tab.player.time.value = float(replay.t_s[-1])
     b = replay.keys.index("arm_link6")
     assert np.allclose(tab.view.replay.nodes["arm_link6"].position, replay.positions_mm[-1, b] / 1000, atol=1e-6)
+
+
+@pytest.mark.parametrize("lighting", ["full", "simple"])
+def test_simple_lighting_drops_the_environment_map_and_shadows_and_adds_a_sky_light(tmp_path, lighting):
+    a = StudioApp(port=0, designs_dir=tmp_path, lighting=lighting)
+    c = HeadlessClient(a.port)
+    try:
+        _tab(a)
+        env = c.find("EnvironmentMapMessage")
+        lights = c.find("EnableLightsMessage")
+        sky = [m for m in c.find("HemisphereLightMessage") if m["name"] == "/lights/sky"]
+        if lighting == "simple":
+            assert env and env[-1]["hdri_data"] is None
+            assert lights and lights[-1]["cast_shadow"] is False
+            assert len(sky) == 1
+        else:
+            assert not env or env[-1]["hdri_data"] is not None
+            assert not lights or lights[-1]["cast_shadow"] is True
+            assert not sky
+    finally:
+        c.close()
+        a.stop()
+
+
+def test_an_unknown_lighting_is_refused_naming_the_allowed_ones(tmp_path):
+    with pytest.raises(ValueError, match=r"lighting = 'dark': allowed are full, simple"):
+        StudioApp(port=0, designs_dir=tmp_path, lighting="dark")

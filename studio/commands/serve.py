@@ -18,6 +18,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", type=int, default=8080, help="port (default 8080; the next free one if taken)")
     p.add_argument("--designs-dir", metavar="DIR", help="where designs autosave and are saved by name "
                    "(default: $GRIPPER_STUDIO_DESIGNS_DIR or ~/.local/share/gripper-studio/designs)")
+    p.add_argument("--lighting", choices=("full", "simple"), default="full",
+                   help="full: environment map and shadows (default); simple: plain lights without shadows, "
+                   "much faster where the browser renders in software (no GPU)")
     p.set_defaults(handler=_serve)
 
 
@@ -25,7 +28,8 @@ def _serve(args: argparse.Namespace) -> int:
     design = load_design(args.design) if args.design else None
     from studio.server.app import StudioApp  # viser only when serving
 
-    app = StudioApp(host=args.host, port=args.port, designs_dir=args.designs_dir, design=design)
+    app = StudioApp(host=args.host, port=args.port, designs_dir=args.designs_dir, design=design,
+                    lighting=args.lighting)
     print(f"Gripper Studio: {app.url}  (designs in {app.store.directory}; Ctrl+C to stop)", flush=True)
     try:
         while True:

@@ -12,6 +12,8 @@ from studio.design import GripperDesign
 from studio.server.tab import SETTLE_S, StudioTab, TabConfig
 from studio.session import DesignStore
 
+LIGHTING = ("full", "simple")
+
 
 class StudioApp:
     """The studio server: shared grid and camera, a client-scoped studio per browser tab.
@@ -25,11 +27,17 @@ class StudioApp:
             reload brings back); None restores the last autosave.
         settle_s: quiet time after a slider's last value before the print-resolution rebuild.
         verbose: viser's connection log.
+        lighting: "full" (viser's environment map and shadow-casting lights) or "simple" (default
+            lights without shadows and a sky/ground hemisphere light, no environment map), for browsers without a GPU: in software
+            WebGL (SwiftShader, 1280 x 800) the environment map costs one ~7 s freeze at page load
+            and shadows raise a frame from ~0.2 s to ~0.6 s.
     """
 
     def __init__(self, *, host: str = "127.0.0.1", port: int = 8080, designs_dir: str | Path | None = None,
                  design: GripperDesign | None = None, settle_s: float = SETTLE_S,
-                 verbose: bool = False) -> None:
+                 verbose: bool = False, lighting: str = "full") -> None:
+        if lighting not in LIGHTING:
+            raise ValueError(f"lighting = {lighting!r}: allowed are {', '.join(LIGHTING)}")
         self.store = DesignStore(designs_dir)
         if design is not None:
             self.store.autosave(design)
@@ -38,6 +46,13 @@ class StudioApp:
         self.server.gui.configure_theme(show_share_button=False, control_width="large", dark_mode=False,
                                         brand_color=(235, 140, 60))
         self.server.scene.set_up_direction("+z")
+        if lighting == "simple":
+            self.server.scene.configure_environment_map(hdri=None)
+            self.server.scene.configure_default_lights(cast_shadow=False)
+            # What the environment map gave: light from the sky above (+z) and a dimmer floor bounce.
+            self.server.scene.add_light_hemisphere(
+                "/lights/sky", sky_color=(255, 255, 255), ground_color=(140, 140, 150), intensity=2.2,
+                wxyz=(0.70710678, 0.70710678, 0.0, 0.0))
         self.server.initial_camera.position = (0.17, -0.27, 0.21)
         self.server.initial_camera.look_at = (0.0, 0.0, 0.075)
         self.server.scene.add_grid("/table", width=1.4, height=0.6, cell_size=0.02, plane="xy")
