@@ -28,9 +28,9 @@ class StudioApp:
         settle_s: quiet time after a slider's last value before the print-resolution rebuild.
         verbose: viser's connection log.
         lighting: "full" (viser's environment map and shadow-casting lights) or "simple" (default
-            lights without shadows and a sky/ground hemisphere light, no environment map), for browsers without a GPU: in software
-            WebGL (SwiftShader, 1280 x 800) the environment map costs one ~7 s freeze at page load
-            and shadows raise a frame from ~0.2 s to ~0.6 s.
+            lights without shadows and a sky/ground hemisphere light, no environment map), for
+            browsers without a GPU: in software WebGL (SwiftShader, 1280 x 800) the environment map
+            costs one ~7 s freeze at page load and shadows raise a frame from ~0.2 s to ~0.6 s.
     """
 
     def __init__(self, *, host: str = "127.0.0.1", port: int = 8080, designs_dir: str | Path | None = None,
