@@ -108,6 +108,16 @@ def main() -> None:
         print(f"quality alone, {PAPER_POOL} grasps of 3-4 contacts only ({int((hq.rank == 6).sum())} full-rank): "
               f"{h_time:.3f} s = {PAPER_POOL / h_time:.0f} grasps/s (target <= 1.0 s) "
               f"{'OK' if h_time <= 1.0 else 'OVER TARGET'}")
+        import studio.grasp.quality as quality_module
+
+        threshold = quality_module.THREADED_MIN_HULLS
+        quality_module.THREADED_MIN_HULLS = 10**9  # the same call on one thread, for the ratio
+        try:
+            one, _ = _timed(lambda: evaluate_padded(pts[hard], nrm[hard], cnt[hard], mu[hard], centres[hard],
+                                                    radii[hard]), args.repeats, f"{PAPER_POOL} of 3-4, 1 thread")
+        finally:
+            quality_module.THREADED_MIN_HULLS = threshold
+        print(f"  the same on one thread: {one:.3f} s (threads: {one / h_time:.2f}x)")
     for k in (2, 3, 4):
         sel = np.flatnonzero(cnt == k)
         if len(sel):
