@@ -380,3 +380,55 @@ def test_contact_normals_stay_unit_where_a_patch_has_no_direction_of_its_own():
     assert len(grasps) == 42
     n = np.concatenate([g.contact_normals for g in grasps])
     np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-9)
+
+
+SPOOL_BAR_R, SPOOL_DISC_R, SPOOL_INNER, SPOOL_HALF = 25.0, 45.0, 35.0, 45.0
+
+
+def standing_spool() -> trimesh.Trimesh:
+    """A bar (Ø50 mm) between two discs (Ø76 mm, 10 mm thick), standing on one disc: only the bar
+    fits between the fingers, from the side, and the palm is wider than the bar is long."""
+    profile = [(0.0, -SPOOL_HALF), (SPOOL_DISC_R, -SPOOL_HALF), (SPOOL_DISC_R, -SPOOL_INNER),
+               (SPOOL_BAR_R, -SPOOL_INNER), (SPOOL_BAR_R, SPOOL_INNER), (SPOOL_DISC_R, SPOOL_INNER),
+               (SPOOL_DISC_R, SPOOL_HALF), (0.0, SPOOL_HALF)]
+    mesh = trimesh.creation.revolve(profile, sections=96)
+    mesh.apply_translation([0.0, 0.0, SPOOL_HALF])
+    mesh.metadata["name"] = "spool"
+    assert mesh.is_watertight
+    return mesh
+
+
+def _inside_spool(p: np.ndarray) -> np.ndarray:
+    """Analytic inside test of `standing_spool` (object frame, mm), 0.5 mm deep."""
+    x, r = np.abs(p[:, 2] - SPOOL_HALF), np.hypot(p[:, 0], p[:, 1])
+    radius = np.where(x >= SPOOL_INNER, SPOOL_DISC_R, SPOOL_BAR_R)
+    return (x < SPOOL_HALF - 0.5) & (r < radius - 0.5)
+
+
+def test_the_palm_and_knuckles_clear_the_object_beyond_the_fingers_slab():
+    """The fingers close on the spool's bar, but the palm (87 mm along the joint axes) spans the
+    discs: checked on the printed palm and knuckles (their surface, densely sampled) against the
+    spool's analytic solid, not with the planner's own hulls and surface points. Short fingers,
+    so that they can wrap the bar with the palm close."""
+    from collections import Counter
+
+    from cad.assembly import assemble
+    from cad.part import build_part
+    from studio.grasp.envelope import BODY_INSTANCES
+    from studio.grasp.planner import REJECTION_REASONS
+
+    design = GripperDesign(proximal_length_mm=45.0, distal_length_mm=25.0)
+    counts: Counter[str] = Counter()
+    grasps = plan_grasps(design, standing_spool(), num_grasps=20, seed=0, rejections=counts)
+    assert len(grasps) == 20
+    assert counts[REJECTION_REASONS[6]] > 0  # the case arises: grasps of the bar whose palm meets a disc
+    poses = assemble(design, np.zeros((2, 2)))
+    samples = {}
+    for instance, part in BODY_INSTANCES:
+        mesh = build_part(design, part, "draft").mesh.copy()
+        mesh.apply_transform(poses[instance])
+        samples[instance] = np.vstack([mesh.vertices, trimesh.sample.sample_surface_even(mesh, 20000, seed=1)[0]])
+    for g in grasps:
+        for instance, pts in samples.items():
+            world = pts @ g.object_T_gripper[:3, :3].T + g.object_T_gripper[:3, 3]
+            assert not _inside_spool(world).any(), (instance, g.palm_gap_mm)

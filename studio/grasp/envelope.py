@@ -26,9 +26,11 @@ BODY_INSTANCES: tuple[tuple[str, str], ...] = (("palm", "palm"), ("finger_0_knuc
 
 @dataclass(frozen=True)
 class BodyEnvelope:
-    """Hull vertices (P, 3) of each rigid part in the gripper frame, and each one's x-z outline."""
+    """Hull vertices (P, 3) of each rigid part in the gripper frame, its facet planes, and its x-z outline."""
 
     hulls_mm: tuple[np.ndarray, ...]
+    #: per part, the hull's facet planes (F, 4): n·x + d <= 0 inside, n unit and outward
+    planes_mm: tuple[np.ndarray, ...]
     #: per part, the convex polygon (counter-clockwise, (k, 2)) of its hull projected on x-z
     outlines_xz_mm: tuple[np.ndarray, ...]
 
@@ -41,16 +43,17 @@ class BodyEnvelope:
 def body_envelope(design: GripperDesign) -> BodyEnvelope:
     """The palm and both knuckles of a design (cached per design)."""
     poses = assemble(design, np.zeros((2, 2)))
-    hulls, outlines = [], []
+    hulls, planes, outlines = [], [], []
     for instance, part_name in BODY_INSTANCES:
         part = build_part(design, part_name, "draft")
         v = np.asarray(part.mesh.convex_hull.vertices, dtype=float)
         T = poses[instance]
         v = v @ T[:3, :3].T + T[:3, 3]
         hulls.append(v)
+        planes.append(ConvexHull(v).equations)
         xz = v[:, [0, 2]]
         outlines.append(xz[ConvexHull(xz).vertices])  # qhull gives 2-D hull vertices counter-clockwise
-    return BodyEnvelope(tuple(hulls), tuple(outlines))
+    return BodyEnvelope(tuple(hulls), tuple(planes), tuple(outlines))
 
 
 def points_inside_outlines(points: np.ndarray, outlines: tuple[np.ndarray, ...]) -> np.ndarray:
@@ -63,4 +66,13 @@ def points_inside_outlines(points: np.ndarray, outlines: tuple[np.ndarray, ...])
         normal /= np.linalg.norm(normal, axis=1, keepdims=True)
         dist = np.einsum("...kj,kj->...k", pts[..., None, :] - poly, normal)
         inside |= (dist < 0.0).all(axis=-1)
+    return inside
+
+
+def points_inside_hulls(points: np.ndarray, planes: tuple[np.ndarray, ...]) -> np.ndarray:
+    """Whether each 3-D point (…, 3) lies strictly inside any of the convex hulls (facet planes)."""
+    pts = np.asarray(points, dtype=float)
+    inside = np.zeros(pts.shape[:-1], dtype=bool)
+    for eq in planes:
+        inside |= (pts @ eq[:, :3].T + eq[:, 3] < 0.0).all(axis=-1)
     return inside

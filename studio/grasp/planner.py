@@ -22,7 +22,11 @@ What is reconstructed, step by step:
    motors and flange boss) and the knuckles are the CAD parts' convex hulls
    (`studio.grasp.envelope`), the links their rectangles with rounded joint ends. Out-of-plane
    collisions of the links with the object are excluded by construction: the outline is the
-   union of the cross-sections across the link width (`studio.grasp.slicing`).
+   union of the cross-sections across the link width (`studio.grasp.slicing`). The palm and the
+   knuckles are wider than that slab, so the whole object is also tested against their hulls in
+   3-D: a candidate is rejected if any of the object's surface points (its vertices and samples
+   SURFACE_SPACING_MM apart, `studio.grasp.slicing.surface_points`) lies inside them, e.g. a side
+   grasp of a bottle's neck whose palm would reach over the shoulder.
 6. Score each grasp with the wrench-space quality (`studio.grasp.quality`).
 
 Not in the reconstruction: the approach motion itself (only the open and closing configurations
@@ -44,9 +48,9 @@ import trimesh
 from studio.design import GripperDesign
 from studio.errors import GraspError
 from studio.grasp.closing import END_REASONS, BatchClosing, ClosingModel, close_outlines, link_rectangles
-from studio.grasp.envelope import body_envelope, points_inside_outlines
+from studio.grasp.envelope import BodyEnvelope, body_envelope, points_inside_hulls, points_inside_outlines
 from studio.grasp.quality import GraspQuality, evaluate_grasps
-from studio.grasp.slicing import Slice, slice_mesh
+from studio.grasp.slicing import Slice, slice_mesh, surface_points
 
 #: Clearance between the outline and each open finger's inner face for a slice to "fit".
 FIT_CLEARANCE_MM = 1.0
@@ -61,6 +65,7 @@ REJECTION_REASONS: tuple[str, ...] = (
     "fingers collide",
     "a finger cannot wrap (no contact)",
     "gripper dips below the table while closing",
+    "palm or knuckle meets the object beyond the fingers' slab",
 )
 #: The gripper's lowest point must stay this far above the table: a real arm's approach leaves
 #: some clearance, the printed links' rounded ends reach ~0.3 mm beyond the planner's outlines,
@@ -306,13 +311,16 @@ def _evaluate(design: GripperDesign, target: _Target, slices: list[Slice], cands
     if len(idx):
         links = link_outline_points(model, res.q_history_rad[idx]).reshape(len(idx), -1, 2)
         idx = idx[_lowest_z(design, poses[kept[idx]], links) >= TABLE_CLEARANCE_MM]
+    clear_table = len(idx)
+    idx, meets_object = _clear_of_object(body, poses[kept[idx]], target.mesh, idx, wanted)
     if rejections is not None:
         collide = ~overlap & np.asarray(res.fingers_collide)
         rejections[REJECTION_REASONS[2]] += int(overlap.sum())
         rejections[REJECTION_REASONS[3]] += int(collide.sum())
         rejections[REJECTION_REASONS[4]] += int((~overlap & ~collide & ~touches.all(axis=1)).sum())
-        rejections[REJECTION_REASONS[5]] += clear_before - len(idx)
-    chosen: list[int] = idx[:wanted].tolist()
+        rejections[REJECTION_REASONS[5]] += clear_before - clear_table
+        rejections[REJECTION_REASONS[6]] += meets_object
+    chosen: list[int] = idx.tolist()
     lifted = [_lift(slices[int(cands[kept[j], 0])], poses[kept[j]], origins[kept[j]], xg[kept[j]], zg[kept[j]],
                     res, j) for j in chosen]
     quality = evaluate_grasps([(p3, n3) for p3, n3, *_ in lifted], target.friction_ratio, target.center_mm,
@@ -332,6 +340,62 @@ def _evaluate(design: GripperDesign, target: _Target, slices: list[Slice], cands
             friction_ratio=target.friction_ratio, quality=quality[i],
         ))
     return grasps, len(kept)
+
+
+#: Gripper poses whose palm and knuckles are tested against the object's surface points at once.
+_BODY_CHUNK = 32
+
+
+def _body_meets_object(body: BodyEnvelope, poses: np.ndarray, points: np.ndarray,
+                       hull_points: np.ndarray) -> np.ndarray:
+    """Whether any object surface point (N, 3) lies inside the palm or a knuckle, per gripper pose
+    object_T_gripper (C, 4, 4).
+
+    A pose is cleared at once when the object's convex hull (its vertices `hull_points`) is
+    separated from each part's bounding box along one of the gripper's axes; otherwise the points
+    are moved into the gripper frame, one axis at a time, and those inside a part's bounding box
+    are tested against that part's facet planes.
+    """
+    R, t = poses[:, :3, :3], poses[:, :3, 3]
+    offset = np.einsum("cj,cjk->ck", t, R)  # so that local = points @ R - offset = R^T (p - t)
+    hull_local = np.matmul(hull_points[None], R) - offset[:, None, :]  # (C, V, 3)
+    o_lo, o_hi = hull_local.min(axis=1), hull_local.max(axis=1)
+    hit = np.zeros(len(poses), dtype=bool)
+    for hull, planes in zip(body.hulls_mm, body.planes_mm, strict=True):
+        lo, hi = hull.min(axis=0), hull.max(axis=0)
+        near = np.flatnonzero(((o_hi > lo) & (o_lo < hi)).all(axis=1) & ~hit)
+        if not len(near):
+            continue
+        centre, half = (lo + hi) / 2, (hi - lo) / 2
+        inside_box = np.ones((len(points), len(near)), dtype=bool)
+        for k in (2, 0, 1):  # one coordinate at a time keeps the arrays (N, C) and contiguous
+            inside_box &= np.abs(points @ R[near, :, k].T - (offset[near, k] + centre[k])) < half[k]
+        n, c = np.nonzero(inside_box)
+        if len(n):
+            local = np.einsum("nj,njk->nk", points[n], R[near[c]]) - offset[near[c]]
+            hit[near[c[points_inside_hulls(local, (planes,))]]] = True
+    return hit
+
+
+def _clear_of_object(body: BodyEnvelope, poses: np.ndarray, mesh: trimesh.Trimesh, idx: np.ndarray,
+                     wanted: int) -> tuple[np.ndarray, int]:
+    """The first `wanted` of the candidates `idx` (poses (len(idx), 4, 4)) whose palm and knuckles
+    clear the object in 3-D, and how many were rejected; tested in draw order a chunk at a time
+    until enough are found (the rest, like any candidate past `wanted`, are neither kept nor
+    counted as rejected)."""
+    points = surface_points(mesh)
+    hull_points = np.asarray(mesh.convex_hull.vertices, dtype=float)
+    out: list[np.ndarray] = []
+    found = rejected = 0
+    for start in range(0, len(idx), _BODY_CHUNK):
+        if found >= wanted:
+            break
+        ok = ~_body_meets_object(body, poses[start:start + _BODY_CHUNK], points, hull_points)
+        out.append(idx[start:start + _BODY_CHUNK][ok])
+        found += int(ok.sum())
+        rejected += int((~ok).sum())
+    kept = np.concatenate(out) if out else idx[:0]
+    return kept[:wanted], rejected
 
 
 def _poses(slices: list[Slice], idx: np.ndarray, theta: np.ndarray, origins: np.ndarray) -> np.ndarray:

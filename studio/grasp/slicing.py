@@ -30,6 +30,8 @@ SLICE_SPACING_MM = 8.0
 OUTLINE_SPACING_MM = 1.5
 #: Parallel cross-sections across the finger's width whose union is the slice outline.
 SLAB_SAMPLES = 5
+#: Mean spacing of the surface points the planner tests against the palm and knuckles in 3-D.
+SURFACE_SPACING_MM = 2.5
 
 
 @dataclass(frozen=True, eq=False)
@@ -183,6 +185,23 @@ def _slices_cached(key: _MeshKey, slab_width_mm: float, spacing_mm: float) -> tu
             if s is not None:
                 out.append(s)
     return tuple(out)
+
+
+def surface_points(mesh: trimesh.Trimesh, spacing_mm: float = SURFACE_SPACING_MM) -> np.ndarray:
+    """Points (N, 3) on the whole surface: the mesh's vertices and area-weighted samples about
+    `spacing_mm` apart (fixed seed, so deterministic); cached per mesh. What the planner tests the
+    palm and knuckles against away from the slice's slab."""
+    return _surface_cached(_MeshKey(mesh), float(spacing_mm))
+
+
+@lru_cache(maxsize=128)
+def _surface_cached(key: _MeshKey, spacing_mm: float) -> np.ndarray:
+    mesh = key.mesh
+    count = int(np.ceil(mesh.area / spacing_mm**2))
+    samples, _ = trimesh.sample.sample_surface(mesh, count, seed=0)
+    pts = np.vstack([np.asarray(mesh.vertices, dtype=float), np.asarray(samples, dtype=float)])
+    pts.setflags(write=False)
+    return pts
 
 
 def _plane_transform(mesh: trimesh.Trimesh, normal: np.ndarray) -> np.ndarray:
