@@ -275,9 +275,10 @@ def format_grasp(view: GraspView, pool: Any) -> str:
     lines = [f"**Grasp {view.index + 1} of {len(pool)}** on {view.object_name}: {len(view.contact_points_mm)} "
              f"contacts, {fc}; volume **{view.volume:.4g}**, epsilon **{view.epsilon:.4g}**", "",
              f"Pool Q = Σ force-closed volumes = **{pool.total_quality():.4g}**", "",
-             "| object | grasps | force-closed | mean volume | mean epsilon | Q |", "|---|---|---|---|---|---|"]
-    lines += [f"| {r.name} | {r.num_grasps} | {100 * r.force_closed_ratio:.0f}% | {r.volume_mean:.3g} | "
-              f"{r.epsilon_mean:.3g} | {r.quality:.3g} |" for r in pool.summary()]
+             "| object | grasps | force-closed | mean volume | mean ε | Q |", "|---|---|---|---|---|---|"]
+    # names with spaces, so that a long one wraps and the table fits the panel
+    lines += [f"| {r.name.replace('_', ' ')} | {r.num_grasps} | {100 * r.force_closed_ratio:.0f}% | "
+              f"{r.volume_mean:.3g} | {r.epsilon_mean:.3g} | {r.quality:.3g} |" for r in pool.summary()]
     return "\n".join(lines)
 
 

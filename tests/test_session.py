@@ -294,6 +294,18 @@ def test_planned_grasps_form_a_pool_whose_q_sums_the_force_closed_volumes(sessio
         session.grasp_view(len(pool))
 
 
+def test_the_grasp_readout_gives_the_grasp_the_pool_q_and_a_row_per_object(session):
+    from studio.session import format_grasp
+
+    session.select_object("pet_bottle_500ml_empty")
+    pool = session.plan_grasps(4)
+    text = format_grasp(session.grasp_view(0), pool)
+    assert f"**Grasp 1 of {len(pool)}** on pet_bottle_500ml_empty" in text
+    assert f"**{pool.total_quality():.4g}**" in text
+    rows = [line for line in text.splitlines() if line.startswith("| pet bottle 500ml empty |")]
+    assert len(rows) == 1 and rows[0].split("|")[2].strip() == str(len(pool))
+
+
 def test_the_library_pool_covers_every_library_object(session):
     from objects.library import object_names
 
