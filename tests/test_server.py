@@ -257,10 +257,10 @@ def test_simulate_shows_the_outcome_then_play_sends_the_replay_poses(app, client
     before = len(_positions(client, "/replay/finger_0_distal"))
     client.set_value("Speed", "2x")
     client.click("Play")
-    client.wait_for(lambda: len(_positions(client, "/replay/finger_0_distal")) > before + 5, timeout=20)
+    client.wait_for(lambda: len(_positions(client, "/replay/finger_0_distal")) > before + 5, timeout=60)
     sent = _positions(client, "/replay/finger_0_distal")
     assert len({tuple(np.round(p, 6)) for p in sent[before:]}) > 1  # the distal link moves
-    client.wait_for(lambda: not tab.player.playing, timeout=30)
+    client.wait_for(lambda: not tab.player.playing, timeout=60)
     assert tab.player.time.value == pytest.approx(tab.player.time.max)
 
 
@@ -301,7 +301,7 @@ def test_an_uploaded_object_mesh_is_selected_and_its_import_messages_shown(app, 
     tab = _tab(app)
     ball = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
     client.upload("Upload object mesh", "ball.stl", ball.export(file_type="stl"))
-    client.wait_for(lambda: tab.session.object_name == "ball", timeout=30)
+    client.wait_for(lambda: tab.session.object_name == "ball", timeout=60)
     client.wait_for(lambda: [m for m in client.find("NotificationShowMessage")
                              if m["props"]["title"] == "Imported ball.stl"])
     tab.worker.wait_idle()
@@ -313,7 +313,7 @@ def test_a_broken_upload_becomes_a_notification_and_keeps_the_object(app, client
     tab = _tab(app)
     client.upload("Upload object mesh", "junk.stl", b"solid nothing here")
     client.wait_for(lambda: [m for m in client.find("NotificationShowMessage") if "junk.stl" in m["props"]["body"]],
-                    timeout=30)
+                    timeout=60)
     assert tab.session.object_name == "pet_bottle_500ml_empty"
 
 
@@ -323,7 +323,7 @@ def test_an_upload_over_the_cap_is_refused(app, client):
     try:
         client.upload("Upload object mesh", "huge.stl", b"\0" * 20_000)
         client.wait_for(lambda: [m for m in client.find("NotificationShowMessage")
-                                 if m["props"]["title"] == "Upload refused"], timeout=30)
+                                 if m["props"]["title"] == "Upload refused"], timeout=60)
     finally:
         tab.config.max_upload_bytes = 25 * 1024 * 1024
 
@@ -331,7 +331,7 @@ def test_an_upload_over_the_cap_is_refused(app, client):
 def test_choosing_no_object_removes_it_from_the_view(app, client):
     tab = _tab(app)
     client.set_value("Object", "(no object)")
-    client.wait_for(lambda: tab.session.object_name is None, timeout=30)
+    client.wait_for(lambda: tab.session.object_name is None, timeout=60)
     tab.worker.wait_idle()
     assert tab.view.object_node is None
 
@@ -368,7 +368,7 @@ def test_compare_replays_every_mechanism_side_by_side_with_the_outcome_table(app
 def test_planning_grasps_shows_each_grasp_with_its_volume_epsilon_and_the_pool_q(app, client):
     tab = _tab(app)
     client.set_value("Object", "tennis_ball")
-    client.wait_for(lambda: tab.session.object_name == "tennis_ball", timeout=30)
+    client.wait_for(lambda: tab.session.object_name == "tennis_ball", timeout=60)
     client.set_value("Grasps per object", 8)
     client.wait_for(lambda: tab.grasps_per_object.value == 8)
     client.click("Plan grasps on this object")
@@ -381,7 +381,7 @@ def test_planning_grasps_shows_each_grasp_with_its_volume_epsilon_and_the_pool_q
     client.wait_for(lambda: client.find("PointCloudMessage", name="/grasp/contacts"))
     if len(pool) > 1:
         client.set_value("Grasp", 2)
-        client.wait_for(lambda: f"Grasp 2 of {len(pool)}" in tab.grasp_info.content, timeout=30)
+        client.wait_for(lambda: f"Grasp 2 of {len(pool)}" in tab.grasp_info.content, timeout=60)
         frame = tab.view.gripper_frame
         assert np.allclose(frame.position, pool.object_T_gripper[1][:3, 3] / 1000, atol=1e-6)
     client.set_value(SLIDER, 62.0)  # editing goes back to the design layout
@@ -393,7 +393,7 @@ def test_planning_grasps_shows_each_grasp_with_its_volume_epsilon_and_the_pool_q
 def test_the_optimiser_runs_with_a_convergence_plot_and_its_best_design_can_be_applied(app, client):
     tab = _tab(app)
     client.set_value("Object", "tennis_ball")
-    client.wait_for(lambda: tab.session.object_name == "tennis_ball", timeout=30)
+    client.wait_for(lambda: tab.session.object_name == "tennis_ball", timeout=60)
     client.set_value("Iterations", 3)
     client.set_value("Grasps per object and candidate", 4)
     client.wait_for(lambda: tab.opt_iterations.value == 3 and tab.opt_grasps.value == 4)
@@ -405,7 +405,7 @@ def test_the_optimiser_runs_with_a_convergence_plot_and_its_best_design_can_be_a
     assert len(x) == result.iterations + 1 and best[-1] == pytest.approx(result.best_quality)
     assert f"{result.best_quality:.4g}" in tab.opt_info.content
     client.click("Use the best design")
-    client.wait_for(lambda: tab.session.design == result.best_design, timeout=30)
+    client.wait_for(lambda: tab.session.design == result.best_design, timeout=60)
     tab.worker.wait_idle()
     assert tab.fields["proximal_length_mm"].value == result.best_design.proximal_length_mm
 
@@ -443,7 +443,7 @@ def test_cancel_stops_a_running_simulation_and_the_tab_keeps_working(app, client
     client.set_value("Trial", "lift")
     client.wait_for(lambda: tab.trial.value == "lift")
     client.click("Simulate")
-    client.wait_for(lambda: not tab.cancel_button.disabled, timeout=30)
+    client.wait_for(lambda: not tab.cancel_button.disabled, timeout=60)
     client.click("Cancel")
     client.wait_for(lambda: [m for m in client.find("NotificationShowMessage") if m["props"]["title"] == "Cancelled"],
                     timeout=60)

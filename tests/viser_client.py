@@ -47,10 +47,15 @@ def decode_server_frame(raw: bytes) -> list[dict[str, Any]]:
     return [resolve(m) for m in payload["messages"]]
 
 
+#: How long a wait may take before it fails: generous, since a wait ends as soon as its condition
+#: holds, and a CI machine running the other pytest worker's physics beside this one is slow.
+WAIT_S = 60.0
+
+
 class HeadlessClient:
     """Connects like a browser tab, records every message with its arrival time, sends GUI events."""
 
-    def __init__(self, port: int, timeout: float = 10.0) -> None:
+    def __init__(self, port: int, timeout: float = WAIT_S) -> None:
         self.port = port
         self.messages: list[dict[str, Any]] = []
         self.arrivals: list[float] = []
@@ -104,7 +109,7 @@ class HeadlessClient:
                 out.append(m)
         return out
 
-    def wait_for(self, pred: Callable[[], Any], timeout: float = 10.0) -> Any:
+    def wait_for(self, pred: Callable[[], Any], timeout: float = WAIT_S) -> Any:
         t0 = time.monotonic()
         while time.monotonic() - t0 < timeout:
             r = pred()
@@ -113,7 +118,7 @@ class HeadlessClient:
             time.sleep(0.01)
         raise TimeoutError("condition not met within the timeout")
 
-    def gui(self, label: str, type_: str | None = None, timeout: float = 10.0) -> dict[str, Any]:
+    def gui(self, label: str, type_: str | None = None, timeout: float = WAIT_S) -> dict[str, Any]:
         """The creation message of the GUI element with this label."""
         def find() -> list[dict[str, Any]]:
             return [m for m in self.snapshot() if m["type"].startswith("Gui") and m["type"].endswith("Message")
