@@ -386,7 +386,7 @@ SPOOL_BAR_R, SPOOL_DISC_R, SPOOL_INNER, SPOOL_HALF = 25.0, 45.0, 35.0, 45.0
 
 
 def standing_spool() -> trimesh.Trimesh:
-    """A bar (Ø50 mm) between two discs (Ø76 mm, 10 mm thick), standing on one disc: only the bar
+    """A bar (Ø50 mm) between two discs (Ø90 mm, 10 mm thick), standing on one disc: only the bar
     fits between the fingers, from the side, and the palm is wider than the bar is long."""
     profile = [(0.0, -SPOOL_HALF), (SPOOL_DISC_R, -SPOOL_HALF), (SPOOL_DISC_R, -SPOOL_INNER),
                (SPOOL_BAR_R, -SPOOL_INNER), (SPOOL_BAR_R, SPOOL_INNER), (SPOOL_DISC_R, SPOOL_INNER),
