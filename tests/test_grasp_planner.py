@@ -400,9 +400,9 @@ def standing_spool() -> trimesh.Trimesh:
 
 def _inside_spool(p: np.ndarray) -> np.ndarray:
     """Analytic inside test of `standing_spool` (object frame, mm), 0.5 mm deep."""
-    x, r = np.abs(p[:, 2] - SPOOL_HALF), np.hypot(p[:, 0], p[:, 1])
-    radius = np.where(x >= SPOOL_INNER, SPOOL_DISC_R, SPOOL_BAR_R)
-    return (x < SPOOL_HALF - 0.5) & (r < radius - 0.5)
+    axial, r = np.abs(p[:, 2] - SPOOL_HALF), np.hypot(p[:, 0], p[:, 1])
+    radius = np.where(axial >= SPOOL_INNER, SPOOL_DISC_R, SPOOL_BAR_R)
+    return (axial < SPOOL_HALF - 0.5) & (r < radius - 0.5)
 
 
 def test_the_palm_and_knuckles_clear_the_object_beyond_the_fingers_slab():

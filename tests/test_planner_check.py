@@ -15,8 +15,6 @@ from studio.grasp.planner import plan_grasps
 from studio.sim.layout import start_layout
 from studio.sim.planner_check import LINKS, check_planner, grasp_scene, world_T_gripper, world_T_object
 
-pytest.importorskip("cad.urdf", reason="the gripper URDF generator (cad.urdf) has not landed yet")
-
 BOTTLE = "pet_bottle_500ml_empty"
 
 

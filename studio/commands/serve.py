@@ -6,6 +6,7 @@ import argparse
 import time
 
 from studio.design import load_design
+from studio.server import LIGHTING
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -18,7 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", type=int, default=8080, help="port (default 8080; the next free one if taken)")
     p.add_argument("--designs-dir", metavar="DIR", help="where designs autosave and are saved by name "
                    "(default: $GRIPPER_STUDIO_DESIGNS_DIR or ~/.local/share/gripper-studio/designs)")
-    p.add_argument("--lighting", choices=("full", "simple"), default="full",
+    p.add_argument("--lighting", choices=LIGHTING, default="full",
                    help="full: environment map and shadows (default); simple: plain lights without shadows, "
                    "much faster where the browser renders in software (no GPU)")
     p.set_defaults(handler=_serve)

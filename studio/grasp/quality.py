@@ -46,8 +46,8 @@ MIN_VOLUME = 1e-12
 COINCIDENT_MM = 1e-6
 QHULL_OPTIONS = "QJ"
 #: From this many full-rank hulls on, they are built on one thread per available CPU: scipy's
-#: qhull releases the GIL for part of its work (2 threads on 2 cores: 1.3x on bench_grasp's
-#: all-hull 760 pool); the results do not depend on it. Below it (the optimiser's per-object
+#: qhull releases the GIL while it builds a hull (2 threads on 2 cores: 1.8x on bench_grasp's
+#: all-hull 760 pool, both cores free); the results do not depend on it. Below it (the optimiser's per-object
 #: pools) threads would only add overhead.
 THREADED_MIN_HULLS = 64
 

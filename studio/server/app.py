@@ -9,10 +9,9 @@ from pathlib import Path
 import viser
 
 from studio.design import GripperDesign
+from studio.server import LIGHTING
 from studio.server.tab import SETTLE_S, StudioTab, TabConfig
 from studio.session import DesignStore
-
-LIGHTING = ("full", "simple")
 
 
 class StudioApp:

@@ -14,10 +14,7 @@ import numpy as np
 import pybullet_data
 import trimesh
 
-from studio.sim.pick_place import ARM_URDF
-
-#: The prefix pick_place gives the arm's bodies in the Trajectory.
-ARM_BODY_PREFIX = "arm_"
+from studio.sim.pick_place import ARM_BODY_PREFIX, ARM_URDF
 
 
 def _floats(text: str | None, default: tuple[float, ...]) -> tuple[float, ...]:

@@ -25,6 +25,8 @@ from studio.sim.world import Vec
 ARM_URDF = "xarm/xarm6_robot.urdf"
 ARM_NAME = "UFACTORY xArm6 (pybullet_data), stand-in for the paper's Motoman"
 ARM_FLANGE_LINK = "link6"
+#: The prefix of the arm's bodies in the Trajectory ("arm_link1", …).
+ARM_BODY_PREFIX = "arm_"
 #: Where the object starts and where it is to be put (world xy of its footprint centre) [m].
 PICK_XY_M = (0.40, -0.15)
 PLACE_XY_M = (0.40, 0.15)
@@ -128,7 +130,7 @@ def run_pick_place(design: GripperDesign, obj: Any, *, mechanism: str | None = N
         scene.world.client.removeConstraint(scene.mount)
         arm.attach(scene.gripper_id)
         arm.command(above)
-        scene.extra_bodies = [(f"arm_{n}", arm.id, link)
+        scene.extra_bodies = [(ARM_BODY_PREFIX + n, arm.id, link)
                               for n, link in zip(arm.link_names, arm.link_ids, strict=True)]
         place = np.array([PLACE_XY_M[0] - PICK_XY_M[0], PLACE_XY_M[1] - PICK_XY_M[1], 0.0])
         lifted = grasp + (0.0, 0.0, CARRY_HEIGHT_M)

@@ -101,7 +101,7 @@ class CheckRow:
     object_rotation_deg: float
     outcome: str  # held / caged / ejected / missed (studio.sim.trial)
     reason: str
-    start_penetration_mm: float  # gripper into the object at t = 0 (the planner's open pose clears it in-plane)
+    start_penetration_mm: float  # gripper into the object at t = 0 (the planner's open pose clears it)
     contact_error_mm: dict[str, float] = field(default_factory=dict)  # per link touching in both, object frame
     #: the same, its part in the closing plane (gripper x-z): without the out-of-plane depth
     contact_error_inplane_mm: dict[str, float] = field(default_factory=dict)
@@ -304,8 +304,8 @@ def _run_one(design: GripperDesign, obj: Any, layout: StartLayout, grasp: Grasp,
                                         "collision hulls against the planner's CAD palm and link outlines)")
         start_pen = _penetration_m(scene, scene.object_id) * 1e3
         if start_pen > OBJECT_PENETRATION_TOL_M * 1e3:
-            return Skipped(name, index, f"gripper starts inside the object: {start_pen:.1f} mm deep (the CAD palm "
-                                        "and knuckles against the planner's in-plane check)")
+            return Skipped(name, index, f"gripper starts inside the object: {start_pen:.1f} mm deep (the collision "
+                                        "hulls against the planner's outline and surface-point checks)")
         p0, q0 = scene.object_pose()
         try:
             outcome, reason, metrics = _close(scene, None, None)
