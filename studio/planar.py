@@ -310,6 +310,11 @@ def _overlaps_static(design: GripperDesign, pts: np.ndarray) -> bool:
 def fingers_interfere(design: GripperDesign, q_fingers: np.ndarray) -> bool:
     """Whether finger 0's links overlap finger 1's at angles q (2 fingers, 2 joints) (paper Fig. 8b)."""
     g0, g1 = FingerGeometry.from_design(design, 0), FingerGeometry.from_design(design, 1)
+    return geometries_interfere(g0, g1, q_fingers)
+
+
+def geometries_interfere(g0: FingerGeometry, g1: FingerGeometry, q_fingers: np.ndarray) -> bool:
+    """`fingers_interfere` on two finger geometries (e.g. the grasp estimator's copy of the design's)."""
     rects0 = g0.link_corners(np.asarray(q_fingers[0]))
     rects1 = g1.link_corners(np.asarray(q_fingers[1]))
     return any(_convex_overlap(a, b) for a in rects0 for b in rects1)
