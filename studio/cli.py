@@ -18,7 +18,7 @@ from studio.errors import StudioError
 
 #: Subcommand modules under studio/commands, in the order `studio --help` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
-    "design", "serve", "batch", "objects", "simulate", "compare", "export", "plan", "optimise",
+    "design", "serve", "batch", "objects", "simulate", "compare", "export", "plan", "optimise", "sensing",
 )
 
 

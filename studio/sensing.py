@@ -229,6 +229,7 @@ class GraspEstimator:
         self.t_s = math.nan
         self.q_rad = np.zeros((2, 2))
         self.grasp: dict[str, Any] | None = None
+        self._touching: bool | None = None
         self.slip: tuple[float, str] | None = None
 
     @property
@@ -242,11 +243,11 @@ class GraspEstimator:
         self.q_rad = np.asarray(q_rad, dtype=float).reshape(2, 2)
         current = np.asarray(current_a, dtype=float).reshape(2)
         spool = np.asarray(spool_rad, dtype=float).reshape(2)
-        touching = self._fingers_touch()
+        self._touching = None
         for i in range(2):
             tension_n = float(current[i]) * self.p.tendon_n_per_a
             for j in range(2):
-                self._step_link(i, j, float(self.q_rad[i, j]), tension_n, touching)
+                self._step_link(i, j, float(self.q_rad[i, j]), tension_n)
         if self.phase == "closing":
             self._check_stall(current, spool)
         elif self.grasp is not None and self.grasp["grasped"] and self.slip is None:
@@ -254,31 +255,33 @@ class GraspEstimator:
 
     # ---------------------------------------------------------------- per link
 
-    def _step_link(self, i: int, j: int, q: float, tension_n: float, touching: bool) -> None:
+    def _step_link(self, i: int, j: int, q: float, tension_n: float) -> None:
         p, lk = self.p, self.links[i][j]
         lk.buffer.append(q)
+        still = len(lk.buffer) == lk.buffer.maxlen and max(lk.buffer) - min(lk.buffer) <= p.still_band_rad
         if lk.phase == "contact":
+            if still:
+                lk.contact_q_rad = float(np.mean(lk.buffer))  # at rest again: the object is here now
+                return
             # closed on past the object and the tendon no longer loads it: the object is gone (a
             # link that closes on while still loaded follows an object rolling in the grasp)
             released = q - lk.contact_q_rad > p.release_rad and not self._pressed(j, q, tension_n)
-            if released or (touching and j == 1) or q >= p.upper_stop_rad[j]:
+            if released or q >= p.upper_stop_rad[j] or (j == 1 and self._fingers_touch()):
                 lk.phase = "moving"
-            elif max(lk.buffer) - min(lk.buffer) <= p.still_band_rad:
-                lk.contact_q_rad = float(np.mean(lk.buffer))  # at rest again: the object is here now
             else:
                 lk.contact_q_rad = min(lk.contact_q_rad, q)  # pushed open: still touching
             return
         if len(lk.buffer) < (lk.buffer.maxlen or 0):
             return
-        if max(lk.buffer) - min(lk.buffer) > p.still_band_rad:
+        if not still:
             lk.phase = "moving"
             return
         if lk.phase == "moving":
             lk.stopped_t_s = self.t_s - p.still_window_s
         q_rest = float(np.mean(lk.buffer))
-        pressed = self._pressed(j, q_rest, tension_n)
         away_from_open = j == 1 or q_rest > p.open_band_rad  # a proximal at its stop is pushed back
-        if pressed and away_from_open and q_rest < p.upper_stop_rad[j] and not (touching and j == 1):
+        if (self._pressed(j, q_rest, tension_n) and away_from_open and q_rest < p.upper_stop_rad[j]
+                and not (j == 1 and self._fingers_touch())):
             lk.phase, lk.contact_t_s, lk.contact_q_rad, lk.ever_contact = "contact", self.t_s, q_rest, True
         elif lk.phase != "idle":
             lk.phase = "stopped"
@@ -287,9 +290,12 @@ class GraspEstimator:
         return tension_n > self.p.free_tension_n(j, q) + self.p.press_margin_n
 
     def _fingers_touch(self) -> bool:
-        q = self.q_rad.copy()
-        q[:, 1] += self.p.finger_touch_margin_rad
-        return geometries_interfere(self.p.fingers[0], self.p.fingers[1], q)
+        """Whether the fingers meet each other at this tick's readings (computed once, on demand)."""
+        if self._touching is None:
+            q = self.q_rad.copy()
+            q[:, 1] += self.p.finger_touch_margin_rad
+            self._touching = geometries_interfere(self.p.fingers[0], self.p.fingers[1], q)
+        return self._touching
 
     # ---------------------------------------------------------------- per finger
 

@@ -53,13 +53,25 @@ def _simulate(args: argparse.Namespace) -> int:
         traj = run_trial(design, obj, args.trial, mechanism=args.mechanism, seed=args.seed, progress=update,
                          approach=args.approach)
     data = traj.summary()
+    data["estimator"] = _estimator_verdict(traj)
     if args.out:
         data["file"] = str(traj.save(args.out))
     m = ", ".join(f"{k} {v:.3g}" for k, v in traj.metrics.items())
     human = (f"{data['trial']} {data['object']} ({data['mechanism']}, seed {data['seed']}): {traj.outcome}\n"
-             f"  {traj.reason}\n  {m}" + (f"\n  saved {data['file']}" if args.out else ""))
+             f"  {traj.reason}\n  {m}" + (f"\n  saved {data['file']}" if args.out else "")
+             + (f"\n  sensors say: {data['estimator']['outcome']} ({data['estimator']['reason']})"
+                if data["estimator"] else ""))
     emit(args, data, human)
     return 0
+
+
+def _estimator_verdict(traj: Any) -> dict[str, Any] | None:
+    """The grasp-state estimator's verdict from the trial's sensor readings (None for pick_place)."""
+    if traj.metadata.get("trial") not in ("close", "lift"):
+        return None
+    from studio.detection import verdict_beside_truth
+
+    return verdict_beside_truth(traj)
 
 
 class _NoBar:
