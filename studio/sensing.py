@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 import math
 from collections import deque
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -60,9 +60,10 @@ STALL_WINDOW_S = 0.05
 SLIP_CURRENT_RATIO = 0.5
 SLIP_CONFIRM_S = 0.02
 SLIP_TRAVEL_MM = 1.0
-#: The fingers touch each other (not the object) when their links would overlap at the distal
-#: angles plus this margin (the printed links are rounded where the planar rectangles are not).
-FINGER_TOUCH_MARGIN_DEG = 2.0
+#: The fingers touch each other (not the object) when their links come closer than this gap: the
+#: planar rectangles grown by it (sides and fingertip) overlap. The printed links are rounded where
+#: the rectangles are not, so the real fingers meet a little before or after the rectangles do.
+FINGER_TOUCH_GAP_MM = 2.0
 #: Where along a touching link the contact is assumed: the encoders cannot say, and the middle
 #: bounds the error by half a link.
 CONTACT_ALONG_LINK_RATIO = 0.5
@@ -94,7 +95,7 @@ class EstimatorParams:
     slip_confirm_s: float
     slip_travel_mm: float
     spool_radius_mm: float
-    finger_touch_margin_rad: float
+    finger_touch_gap_mm: float
     contact_along_link_ratio: float
     fingers: tuple[FingerGeometry, FingerGeometry]
     mechanism: str = ""
@@ -126,7 +127,7 @@ class EstimatorParams:
             stall_current_ratio=STALL_CURRENT_RATIO, stall_window_s=STALL_WINDOW_S,
             slip_current_ratio=SLIP_CURRENT_RATIO, slip_confirm_s=SLIP_CONFIRM_S, slip_travel_mm=SLIP_TRAVEL_MM,
             spool_radius_mm=motor.spool_radius_mm,
-            finger_touch_margin_rad=math.radians(FINGER_TOUCH_MARGIN_DEG),
+            finger_touch_gap_mm=FINGER_TOUCH_GAP_MM,
             contact_along_link_ratio=CONTACT_ALONG_LINK_RATIO,
             fingers=(FingerGeometry.from_design(design, 0), FingerGeometry.from_design(design, 1)),
             mechanism=mech.name,
@@ -266,7 +267,8 @@ class GraspEstimator:
             # closed on past the object and the tendon no longer loads it: the object is gone (a
             # link that closes on while still loaded follows an object rolling in the grasp)
             released = q - lk.contact_q_rad > p.release_rad and not self._pressed(j, q, tension_n)
-            if released or q >= p.upper_stop_rad[j] or (j == 1 and self._fingers_touch()):
+            pushed_back = j == 0 and q <= p.open_band_rad  # a proximal back on its stop touches nothing
+            if released or pushed_back or q >= p.upper_stop_rad[j] or (j == 1 and self._fingers_touch()):
                 lk.phase = "moving"
             else:
                 lk.contact_q_rad = min(lk.contact_q_rad, q)  # pushed open: still touching
@@ -292,9 +294,10 @@ class GraspEstimator:
     def _fingers_touch(self) -> bool:
         """Whether the fingers meet each other at this tick's readings (computed once, on demand)."""
         if self._touching is None:
-            q = self.q_rad.copy()
-            q[:, 1] += self.p.finger_touch_margin_rad
-            self._touching = geometries_interfere(self.p.fingers[0], self.p.fingers[1], q)
+            gap = self.p.finger_touch_gap_mm
+            grown = [replace(g, thickness_mm=g.thickness_mm + 2 * gap, distal_mm=g.distal_mm + gap)
+                     for g in self.p.fingers]
+            self._touching = geometries_interfere(grown[0], grown[1], self.q_rad)
         return self._touching
 
     # ---------------------------------------------------------------- per finger
