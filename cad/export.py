@@ -19,6 +19,7 @@ from cad.primitive import rot_z, translation
 from cad.urdf import urdf_package_files
 from studio.design import GripperDesign, design_to_text, write_atomic
 from studio.errors import GeometryError
+from studio.firmware import firmware_files
 
 FORMATS: tuple[str, ...] = ("stl", "3mf", "urdf", "zip")
 PLATE_GAP_MM = 6.0
@@ -89,7 +90,7 @@ def export_urdf_files(design: GripperDesign, resolution: str = "draft") -> dict[
 
 def export_zip_bytes(design: GripperDesign, resolution: str = "print") -> bytes:
     """Everything in one zip: STLs, the 3MF plate, the URDF package, the BOM (CSV, Markdown),
-    the print checks and the design file (TOML)."""
+    the print checks, the design file (TOML) and the grasp estimator's firmware parameters."""
     buf = io.BytesIO()
     items = bill_of_materials(design)
     with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as z:
@@ -102,6 +103,8 @@ def export_zip_bytes(design: GripperDesign, resolution: str = "print") -> bytes:
         z.writestr("bom.md", bom_markdown(items))
         z.writestr("print_checks.txt", format_checks(check_parts(design, resolution)) + "\n")
         z.writestr("design.toml", design_to_text(design, "toml"))
+        for name, data in firmware_files(design).items():
+            z.writestr(f"firmware/{name}", data)
     return buf.getvalue()
 
 

@@ -127,6 +127,8 @@ def test_zip_bundle_carries_stls_plate_urdf_bom_and_the_design(design):
         assert {"gripper_plate.3mf", "urdf/gripper.urdf", "bom.csv", "bom.md", "design.toml"} <= names
         assert any(n.startswith("urdf/meshes/") for n in names)
         assert "proximal_length_mm = 58.4" in z.read("design.toml").decode()
+        assert "#define GS_STILL_BAND_RAD" in z.read("firmware/grasp_estimator.h").decode()
+        assert json.loads(z.read("firmware/grasp_estimator.json"))["mechanism"] == design.mechanism
 
 
 def test_export_all_writes_atomically_and_a_failure_leaves_no_file(design, tmp_path, monkeypatch):

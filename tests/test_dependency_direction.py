@@ -41,7 +41,7 @@ HEAVY = {
 }
 
 PURE = ("cad/", "objects/", "studio/mechanism.py", "studio/grasp/", "studio/design.py", "studio/planar.py",
-        "studio/sensors.py", "studio/sensing.py")
+        "studio/sensors.py", "studio/sensing.py", "studio/firmware.py")
 FORBIDDEN_FOR_PURE = ("studio.sim", "studio.server", "studio.cli", "studio.commands", "studio.session")
 
 
