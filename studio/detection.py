@@ -277,3 +277,13 @@ def _score_settings(job: _SweepJob) -> list[TrialScore]:
         design = base.replace(**{name: v})
         out.append(score_trial(job.traj, HallEncoder.from_design(design), estimator_for(job.traj, design), design))
     return out
+
+
+def sensor_view(traj: Trajectory) -> tuple[dict[str, Any], np.ndarray] | None:
+    """For the replay: the estimator's verdict beside the simulator's (as `verdict_beside_truth`)
+    and its per-tick contact beliefs (T, 2, 2); None for a trial it does not read (pick_place)."""
+    if traj.metadata.get("trial") not in ("close", "lift"):
+        return None
+    score, run = _score(traj, None, None, None)
+    return run.estimate.to_dict() | {"simulator_outcome": traj.outcome, "agrees": score.agrees
+                                     if score.truth is not None else None}, run.contacts

@@ -241,7 +241,20 @@ def trajectory_series(traj: Any) -> dict[str, tuple[list[str], np.ndarray]]:
         "Tendon force [N]": (["finger 0", "finger 1"], np.asarray(traj.tendon_force_n).reshape(T, 2)),
         "Contact force [N]": (links, np.asarray(traj.contact_force_n).reshape(T, 4)),
         "Hall sensors [deg]": (links, np.degrees(np.asarray(traj.sensor_q_rad).reshape(T, 4))),
-    }
+    } | _sensor_contact_series(traj, links)
+
+
+def _sensor_contact_series(traj: Any, links: list[str]) -> dict[str, tuple[list[str], np.ndarray]]:
+    """Per link, 1 while it touches: the simulator's truth and the grasp estimator's belief."""
+    from studio.detection import sensor_view, true_contacts
+
+    view = sensor_view(traj)
+    if view is None:
+        return {}
+    T = len(traj.t_s)
+    truth, belief = true_contacts(traj).reshape(T, 4), view[1].reshape(T, 4)
+    labels = [f"{n} {who}" for n in links for who in ("simulator", "sensors")]
+    return {"Contacts: simulator vs sensors": (labels, np.stack([truth, belief], axis=2).reshape(T, 8) * 1.0)}
 
 
 def format_outcome(traj: Any) -> str:
@@ -250,7 +263,20 @@ def format_outcome(traj: Any) -> str:
     head = (f"**{traj.outcome}** — {meta.get('trial', '?')} trial, {meta.get('mechanism', '?')}, "
             f"{meta.get('object', '?')}")
     metrics = ", ".join(f"{k} {v:.3g}" for k, v in traj.metrics.items() if isinstance(v, int | float))
-    return f"{head}\n\n{traj.reason}" + (f"\n\n<small>{metrics}</small>" if metrics else "")
+    return f"{head}\n\n{traj.reason}" + (f"\n\n<small>{metrics}</small>" if metrics else "") + _sensor_verdict(traj)
+
+
+def _sensor_verdict(traj: Any) -> str:
+    """Markdown: what the gripper's own sensors (the grasp estimator) make of the trial."""
+    from studio.detection import sensor_view
+
+    view = sensor_view(traj)
+    if view is None:
+        return ""
+    v = view[0]
+    agree = {True: "agrees with the simulator", False: "**disagrees** with the simulator", None: "not scored"}
+    width = f", width {v['width_mm']:.0f} mm" if v["width_mm"] is not None else ""
+    return f"\n\nSensors say **{v['outcome']}** ({agree[v['agrees']]}{width}): {v['reason']}"
 
 
 @dataclass(frozen=True, eq=False)

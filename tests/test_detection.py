@@ -117,3 +117,16 @@ def test_studio_sensing_refuses_an_unknown_object_and_zero_seeds_with_exit_2(cap
     assert "anvil" in capsys.readouterr().err
     assert main(["sensing", "--seeds", "0", "--workers", "0"]) == 2
     assert "--seeds" in capsys.readouterr().err
+
+
+def test_the_replay_plots_and_outcome_show_the_sensors_view_beside_the_simulators():
+    from studio.session import format_outcome, trajectory_series
+
+    traj = synthetic_trial()
+    labels, values = trajectory_series(traj)["Contacts: simulator vs sensors"]
+    assert labels[2:4] == ["finger 0 distal simulator", "finger 0 distal sensors"]
+    assert values.shape == (len(traj.t_s), 8)
+    assert values[-1, 2] == 1.0 and values[-1, 3] == 1.0 and values[0].sum() == 0.0
+    assert "Sensors say **held** (agrees with the simulator" in format_outcome(traj)
+    wrong = synthetic_trial(outcome="dropped")
+    assert "**disagrees**" in format_outcome(wrong)
