@@ -42,6 +42,9 @@ STILL_WINDOW_SENSOR_PERIODS = 3
 #: exceeds 6 sigma about once in 10^4 windows; two counts cover the quantisation.
 STILL_BAND_NOISE_RATIO = 6.0
 STILL_BAND_LSB = 2.0
+#: ... but never tighter than this: a link pressed on a soft or settling object still creeps (with a
+#: noiseless 16-bit encoder a 2-count band missed 10 % of the contacts on the library).
+STILL_BAND_MIN_DEG = 0.5
 #: A link within this of its open stop is "at the open stop" (pushed back, not touching there).
 OPEN_BAND_DEG = 2.0
 #: A link within this of its flexion stop rests on the stop, not on the object.
@@ -115,7 +118,8 @@ class EstimatorParams:
         return cls(
             tick_s=float(tick_s),
             still_window_s=max(STILL_WINDOW_S, STILL_WINDOW_SENSOR_PERIODS / enc.rate_hz),
-            still_band_rad=STILL_BAND_NOISE_RATIO * noise + STILL_BAND_LSB * enc.lsb_rad,
+            still_band_rad=max(math.radians(STILL_BAND_MIN_DEG),
+                               STILL_BAND_NOISE_RATIO * noise + STILL_BAND_LSB * enc.lsb_rad),
             open_band_rad=max(math.radians(OPEN_BAND_DEG), 5 * noise + 2 * enc.lsb_rad),
             upper_stop_rad=tuple(q - math.radians(UPPER_BAND_DEG) for q in mech.q_max_rad),  # type: ignore[arg-type]
             release_rad=max(math.radians(RELEASE_DEG), RELEASE_NOISE_RATIO * noise + 2 * enc.lsb_rad),

@@ -155,6 +155,8 @@ def test_the_thresholds_follow_the_sensor_a_noisier_or_slower_encoder_widens_the
     slow = EstimatorParams.from_design(GripperDesign(sensor_rate_hz=20.0))
     assert noisy.still_band_rad > 5 * base.still_band_rad
     assert coarse.still_band_rad == pytest.approx(2 * 2 * math.pi / 256)
+    ideal = EstimatorParams.from_design(GripperDesign(sensor_resolution_bits=16, sensor_noise_deg=0.0))
+    assert ideal.still_band_rad == pytest.approx(math.radians(0.5))  # the creep floor
     assert slow.still_window_s == pytest.approx(3 / 20.0) and base.still_window_s == pytest.approx(0.05)
     assert noisy.release_rad > base.release_rad
 
