@@ -265,14 +265,17 @@ class GraspEstimator:
         lk.buffer.append(q)
         still = len(lk.buffer) == lk.buffer.maxlen and max(lk.buffer) - min(lk.buffer) <= p.still_band_rad
         if lk.phase == "contact":
+            pushed_back = j == 0 and q <= p.open_band_rad  # a proximal back on its stop touches nothing
+            if pushed_back or q >= p.upper_stop_rad[j]:
+                lk.phase = "moving"
+                return
             if still:
                 lk.contact_q_rad = float(np.mean(lk.buffer))  # at rest again: the object is here now
                 return
             # closed on past the object and the tendon no longer loads it: the object is gone (a
             # link that closes on while still loaded follows an object rolling in the grasp)
             released = q - lk.contact_q_rad > p.release_rad and not self._pressed(j, q, tension_n)
-            pushed_back = j == 0 and q <= p.open_band_rad  # a proximal back on its stop touches nothing
-            if released or pushed_back or q >= p.upper_stop_rad[j] or (j == 1 and self._fingers_touch()):
+            if released or (j == 1 and self._fingers_touch()):
                 lk.phase = "moving"
             else:
                 lk.contact_q_rad = min(lk.contact_q_rad, q)  # pushed open: still touching
