@@ -8,7 +8,12 @@ axes read directly in gripper axes: +y for finger 0's revolute and spool joints,
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import shutil
+import tempfile
+import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -181,3 +186,68 @@ def write_urdf_package(design: GripperDesign, out_dir: str | Path, resolution: s
     for rel, data in files.items():
         write_atomic(out / rel, data)
     return out / "gripper.urdf"
+
+
+#: Environment variable that overrides the cache folder (URDF packages the simulator loads).
+CACHE_DIR_ENV = "GRIPPER_STUDIO_CACHE_DIR"
+#: URDF packages the cache folder keeps; older ones beyond this are removed.
+MAX_CACHED_PACKAGES = 32
+#: A package used this recently is never removed (another process may be about to load it).
+_KEEP_RECENT_S = 600.0
+
+
+def cache_dir() -> Path:
+    """$GRIPPER_STUDIO_CACHE_DIR, else $XDG_CACHE_HOME (or ~/.cache)/gripper-studio."""
+    env = os.environ.get(CACHE_DIR_ENV)
+    if env:
+        return Path(env).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "gripper-studio"
+
+
+def cached_urdf_package(design: GripperDesign, resolution: str = "draft", root: Path | None = None) -> Path:
+    """The design's URDF package in the cache folder; returns the .urdf path.
+
+    A package's folder is named by the hash of its files, so designs that differ only in fields the
+    URDF does not read (the mechanism, the tendon routing model, sensors, ...) share one package, and
+    a new package costs disk only when the geometry, masses or joint limits change. Each package is
+    written into a temporary folder and renamed into place, so a reader (another process) never
+    sees half a package. At most `MAX_CACHED_PACKAGES` are kept, oldest use first.
+    """
+    files = urdf_package_files(design, resolution)
+    digest = hashlib.sha256()
+    for rel in sorted(files):
+        digest.update(rel.encode() + b"\0" + hashlib.sha256(files[rel]).digest())
+    folder = (root or cache_dir()) / "urdf"
+    target = folder / digest.hexdigest()[:20]
+    if not (target / "gripper.urdf").is_file():
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=".partial-", dir=folder))
+        try:
+            for rel, data in files.items():
+                (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
+                (tmp / rel).write_bytes(data)
+            try:
+                os.rename(tmp, target)
+            except OSError:  # another process put the same package in place first
+                if not (target / "gripper.urdf").is_file():
+                    raise
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    os.utime(target)
+    _prune(folder, keep=target)
+    return target / "gripper.urdf"
+
+
+def _prune(folder: Path, keep: Path) -> None:
+    now = time.time()
+    entries = []
+    for p in folder.iterdir():
+        try:
+            entries.append((p.stat().st_mtime, p))
+        except FileNotFoundError:
+            continue
+    entries.sort(reverse=True)
+    for mtime, p in entries[MAX_CACHED_PACKAGES:]:
+        if p != keep and now - mtime > _KEEP_RECENT_S:
+            shutil.rmtree(p, ignore_errors=True)

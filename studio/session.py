@@ -40,8 +40,16 @@ from studio.planar import PlanarClosing, close_against_outline
 #: Environment variable that overrides where designs are autosaved and saved by name.
 DESIGNS_DIR_ENV = "GRIPPER_STUDIO_DESIGNS_DIR"
 
-#: File name (in the designs folder) of the autosaved last design.
+#: File name (in the designs folder) of the autosaved last design of a session without a slot.
 AUTOSAVE_NAME = "_autosave"
+
+#: Folder (in the designs folder) of the per-tab autosave slots, one TOML file per slot.
+AUTOSAVE_SLOTS_DIR = "_autosave_slots"
+
+#: How many slot files the folder keeps; the oldest beyond this are removed.
+MAX_AUTOSAVE_SLOTS = 64
+
+_SLOT_RE = re.compile(r"^[A-Za-z0-9-]{1,64}$")
 
 #: The physics trials (as in studio.sim.trial.TRIALS, which needs pybullet to import).
 TRIALS: tuple[str, ...] = ("close", "lift", "pick_place")
@@ -104,13 +112,57 @@ class DesignStore:
             raise DesignError(f"no saved design named {clean!r}. Saved designs: {names}")
         return load_design(path)
 
-    def autosave(self, design: GripperDesign) -> Path:
-        return write_atomic(self._path(AUTOSAVE_NAME), design_to_text(design))
+    @staticmethod
+    def check_slot(slot: str) -> str:
+        """Return the slot name or raise DesignError: 1-64 letters, digits or '-'."""
+        if not _SLOT_RE.match(slot):
+            raise DesignError(f"autosave slot {slot[:40]!r} is not allowed; use 1-64 letters, digits or '-'")
+        return slot
 
-    def load_autosave(self) -> GripperDesign | None:
-        """The autosaved design, None when there is none; DesignError when the file is invalid."""
-        path = self._path(AUTOSAVE_NAME)
+    def _autosave_path(self, slot: str | None) -> Path:
+        if slot is None:
+            return self._path(AUTOSAVE_NAME)
+        return self.directory / AUTOSAVE_SLOTS_DIR / f"{self.check_slot(slot)}.toml"
+
+    def autosave(self, design: GripperDesign, slot: str | None = None) -> Path:
+        """Write the autosave of one slot (a browser tab), or the slot-less one of scripts."""
+        path = write_atomic(self._autosave_path(slot), design_to_text(design))
+        if slot is not None:
+            self._prune_slots()
+        return path
+
+    def has_autosave(self, slot: str | None = None) -> bool:
+        return self._autosave_path(slot).is_file()
+
+    def load_autosave(self, slot: str | None = None) -> GripperDesign | None:
+        """The slot's autosaved design, None when there is none; DesignError when the file is invalid."""
+        path = self._autosave_path(slot)
         return load_design(path) if path.exists() else None
+
+    def load_latest_autosave(self) -> GripperDesign | None:
+        """The most recently autosaved design of any slot (what a tab seen for the first time opens)."""
+        paths = self._slot_files()
+        legacy = self._path(AUTOSAVE_NAME)
+        if legacy.is_file():
+            paths.append(legacy)
+        if not paths:
+            return None
+        return load_design(max(paths, key=_mtime_ns))
+
+    def _slot_files(self) -> list[Path]:
+        folder = self.directory / AUTOSAVE_SLOTS_DIR
+        return [p for p in folder.glob("*.toml") if _SLOT_RE.match(p.stem)] if folder.is_dir() else []
+
+    def _prune_slots(self) -> None:
+        for old in sorted(self._slot_files(), key=_mtime_ns)[:-MAX_AUTOSAVE_SLOTS]:
+            old.unlink(missing_ok=True)
+
+
+def _mtime_ns(path: Path) -> int:
+    try:
+        return path.stat().st_mtime_ns
+    except FileNotFoundError:
+        return -1
 
 
 # ---------------------------------------------------------------- scene layout
@@ -323,17 +375,19 @@ class Session:
         store: where designs are autosaved and saved by name; None uses `default_designs_dir()`.
         autosave: write the current design to the store after every accepted edit (the server
             turns this off and calls `autosave_now()` once a slider settles).
+        slot: the autosave slot (one per browser tab); None is the slot-less autosave of scripts.
     """
 
     def __init__(self, design: GripperDesign | None = None, *, store: DesignStore | None = None,
-                 autosave: bool = True) -> None:
+                 autosave: bool = True, slot: str | None = None) -> None:
         self.store = store if store is not None else DesignStore()
         self.autosave_enabled = autosave
+        self.slot = None if slot is None else DesignStore.check_slot(slot)
         #: Messages for the user that arose outside a call (e.g. an unreadable autosave).
         self.notices: list[str] = []
         if design is None:
             try:
-                design = self.store.load_autosave()
+                design = self.store.load_autosave(self.slot)
             except StudioError as exc:
                 self.notices.append(f"the autosaved design could not be restored: {exc}")
                 design = None
@@ -403,6 +457,28 @@ class Session:
         self._mark_dirty()
         return Change(before, after, fields)
 
+    def attach_slot(self, slot: str, *, restore: bool) -> Change | None:
+        """Autosave to `slot` from now on; with `restore`, start again from the design that slot holds.
+
+        The restored design starts the history afresh (it is where the tab left off, not an edit).
+        Returns the change when a design was restored, else None.
+        """
+        self.slot = DesignStore.check_slot(slot)
+        if not restore:
+            return None
+        try:
+            saved = self.store.load_autosave(self.slot)
+        except StudioError as exc:
+            self.notices.append(f"the autosaved design could not be restored: {exc}")
+            return None
+        if saved is None or saved == self._design:
+            return None
+        before, self._design = self._design, saved
+        self._undo.clear()
+        self._redo.clear()
+        self._merge_key = None
+        return Change(before, saved, _changed_fields(before, saved))
+
     def end_merge(self) -> None:
         """End the current run of merged edits: the next edit is its own undo step (a slider release)."""
         self._merge_key = None
@@ -452,7 +528,7 @@ class Session:
         """Write the current design to the store's autosave if it changed; True when written."""
         if not self._dirty:
             return False
-        self.store.autosave(self._design)
+        self.store.autosave(self._design, self.slot)
         self._dirty = False
         return True
 
@@ -823,6 +899,7 @@ class Session:
     def printability(self, resolution: str = "draft") -> dict[str, Any]:
         """Print checks per part (cad.check): PLA mass, bed fit, watertightness; and the warnings."""
         from cad.check import PART_COUNTS, check_parts, total_printed_mass_g
+        from cad.export import plate_layouts
 
         checks = check_parts(self._design, resolution)
         warnings = []
@@ -836,8 +913,10 @@ class Session:
                 warnings.append(f"{name}: manifold status {c.status}")
         rows = [{"part": n, "count": PART_COUNTS[n], "mass_g": c.mass_g, "fits_bed": c.fits_bed,
                  "size_mm": c.size_mm, "ok": c.ok} for n, c in checks.items()]
-        return {"parts": rows, "total_mass_g": total_printed_mass_g(checks),
-                "fits_bed": all(c.fits_bed for c in checks.values()), "warnings": warnings}
+        fits = all(c.fits_bed for c in checks.values())
+        plates = len(plate_layouts(self._design, resolution)) if fits else 0
+        return {"parts": rows, "total_mass_g": total_printed_mass_g(checks), "fits_bed": fits,
+                "plates": plates, "warnings": warnings}
 
     def check_collisions(self) -> str:
         """Whether fingers, palm and links collide anywhere over the joint range (cad.assembly)."""
@@ -862,11 +941,12 @@ class Session:
                 zf.writestr(f"{name}.stl", export_stl_bytes(self._design, name, resolution))
         return buf.getvalue()
 
-    def export_3mf(self, resolution: str = "print") -> bytes:
-        """One 3MF plate with every printed part of one gripper (mm)."""
-        from cad.export import export_3mf_bytes
+    def export_3mf(self, resolution: str = "print") -> tuple[str, bytes]:
+        """(file name, bytes) of the 3MF plate with every printed part of one gripper (mm), or a zip of
+        the plates when the parts need several beds."""
+        from cad.export import export_3mf_download
 
-        return export_3mf_bytes(self._design, resolution)
+        return export_3mf_download(self._design, resolution)
 
     def export_urdf_zip(self, resolution: str = "draft") -> bytes:
         """The URDF package (gripper.urdf, meshes/*.stl) as a zip."""
@@ -911,13 +991,20 @@ def format_readout(derived: Mapping[str, Any], printability: Mapping[str, Any]) 
         f"| free closing time | {derived['free_closing_time_s']:.2f} s |",
         f"| ejection risk ({e.get('object', 'reference object')}) | **{e.get('verdict', '-')}** |",
         f"| PLA mass | {printability['total_mass_g']:.0f} g |",
-        f"| fits the bed | {'yes' if printability['fits_bed'] else '**no**'} |",
+        f"| fits the bed | {_plates_text(printability)} |",
     ]
     if e.get("reason"):
         lines.append(f"\nEjection check: {e['reason']}.")
     for w in printability.get("warnings", []):
         lines.append(f"\n⚠ {w}")
     return "\n".join(lines)
+
+
+def _plates_text(printability: Mapping[str, Any]) -> str:
+    if not printability["fits_bed"]:
+        return "**no**"
+    n = printability.get("plates", 1)
+    return "yes" if n == 1 else f"yes, on {n} plates"
 
 
 def _changed_fields(a: GripperDesign, b: GripperDesign) -> tuple[str, ...]:

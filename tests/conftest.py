@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import os
+import tempfile
+
 import pytest
+
+# The simulator's URDF cache: one folder per test run (and per xdist worker), not the user's cache.
+os.environ["GRIPPER_STUDIO_CACHE_DIR"] = tempfile.mkdtemp(prefix="gripper_studio_test_cache_")
 
 
 @pytest.fixture(autouse=True)

@@ -16,7 +16,7 @@ import cad.export as export_mod
 from cad import layout as geo
 from cad.bom import bill_of_materials, bom_csv, bom_markdown, tendon_route
 from cad.check import check_parts, pla_mass_g, reload_stl
-from cad.export import export_3mf_bytes, export_all, export_stl_bytes, export_zip_bytes, plate_layout
+from cad.export import export_3mf_plates, export_all, export_stl_bytes, export_zip_bytes, plate_layouts
 from cad.part import PART_NAMES, build_part
 from studio.cli import main
 from studio.design import GripperDesign
@@ -99,13 +99,12 @@ def test_stl_export_is_binary_millimetres_and_reloads_watertight(design, name):
     assert mesh.extents == pytest.approx(build_part(design, name, "draft").mesh.extents, abs=1e-4)
 
 
-def test_3mf_plate_holds_every_printed_part_once_per_copy_in_millimetres_without_overlap(design):
-    data = export_3mf_bytes(design, "draft")
+def _plate_boxes(data: bytes) -> list[np.ndarray]:
+    """World bounds of every part on one 3MF plate, checked to stand on the bed."""
     with zipfile.ZipFile(io.BytesIO(data)) as z:
         model = z.read("3D/3dmodel.model").decode()
     assert 'unit="millimeter"' in model
     scene = trimesh.load(io.BytesIO(data), file_type="3mf")
-    assert len(scene.graph.nodes_geometry) == 11
     boxes = []
     for node in scene.graph.nodes_geometry:
         t, geom = scene.graph[node]
@@ -117,7 +116,36 @@ def test_3mf_plate_holds_every_printed_part_once_per_copy_in_millimetres_without
         for j in range(i + 1, len(boxes)):
             a, b = boxes[i], boxes[j]
             assert np.any(a[1][:2] <= b[0][:2] + 1e-6) or np.any(b[1][:2] <= a[0][:2] + 1e-6)
-    assert len(plate_layout(design, "draft")) == 11
+    return boxes
+
+
+def test_3mf_plate_holds_every_printed_part_once_per_copy_in_millimetres_without_overlap(design):
+    plates = export_3mf_plates(design, "draft")
+    assert list(plates) == ["gripper_plate.3mf"]
+    boxes = _plate_boxes(plates["gripper_plate.3mf"])
+    assert len(boxes) == 11
+    assert sum(len(p) for p in plate_layouts(design, "draft")) == 11
+
+
+def test_a_small_bed_gets_several_plates_each_inside_the_bed():
+    design = GripperDesign().replace(bed_x_mm=150.0, bed_y_mm=150.0, palm_width_mm=120.0)
+    plates = export_3mf_plates(design, "draft")
+    assert len(plates) >= 2 and list(plates)[0] == "gripper_plate_1.3mf"
+    total = 0
+    for data in plates.values():
+        boxes = _plate_boxes(data)
+        total += len(boxes)
+        lo = np.min([b[0] for b in boxes], axis=0)
+        hi = np.max([b[1] for b in boxes], axis=0)
+        assert lo[0] >= -1e-6 and lo[1] >= -1e-6
+        assert hi[0] <= 150.0 + 1e-6 and hi[1] <= 150.0 + 1e-6
+    assert total == 11
+
+
+def test_a_part_larger_than_the_bed_is_refused_with_its_size_and_the_beds():
+    design = GripperDesign().replace(bed_x_mm=100.0, bed_y_mm=100.0, palm_width_mm=120.0)
+    with pytest.raises(GeometryError, match=r"part 'palm' .* does not fit the bed \(100 x 100"):
+        plate_layouts(design, "draft")
 
 
 def test_zip_bundle_carries_stls_plate_urdf_bom_and_the_design(design):
@@ -138,7 +166,7 @@ def test_export_all_writes_atomically_and_a_failure_leaves_no_file(design, tmp_p
     def broken(*args, **kwargs):
         raise GeometryError("plate failed")
 
-    monkeypatch.setattr(export_mod, "export_3mf_bytes", broken)
+    monkeypatch.setattr(export_mod, "export_3mf_plates", broken)
     with pytest.raises(GeometryError):
         export_all(design, tmp_path / "bad", ["stl", "3mf"], "draft")
     assert not (tmp_path / "bad").exists() or not any((tmp_path / "bad").rglob("*"))

@@ -5,7 +5,6 @@ from __future__ import annotations
 import io
 import subprocess
 import sys
-import time
 import urllib.request
 import zipfile
 
@@ -42,9 +41,17 @@ def _tab(app: StudioApp, index: int = 0, count: int = 1) -> StudioTab:
     return tab
 
 
-def _settled(tab: StudioTab) -> None:
-    time.sleep(tab.config.settle_s + 0.1)
+def _set_and_settle(c: HeadlessClient, tab: StudioTab, value: float, field: str = "proximal_length_mm") -> int:
+    """Move a slider and wait until a settle (print rebuild, readout, autosave) has run on that value.
+
+    Returns how many settles ran meanwhile: a slow machine may settle more than once (that ends a drag).
+    """
+    before = tab.stats.settles
+    c.set_value(tab.fields[field].label, value)
+    c.wait_for(lambda: tab.stats.settled_design is not None
+               and getattr(tab.stats.settled_design, field) == value, timeout=60)
     tab.worker.wait_idle()
+    return tab.stats.settles - before
 
 
 def _vertex_updates(c: HeadlessClient, node: str) -> list[np.ndarray]:
@@ -84,22 +91,23 @@ def test_a_slider_moved_by_the_client_sends_the_new_mesh_at_once(app, client):
 def test_once_the_slider_settles_the_parts_rebuild_at_print_resolution_and_autosave(app, client):
     tab = _tab(app)
     prints = tab.stats.print_rebuilds
-    client.set_value(SLIDER, 66.0)
-    _settled(tab)
-    assert tab.stats.print_rebuilds == prints + 1
-    assert app.store.load_autosave().proximal_length_mm == 66.0
+    settles = _set_and_settle(client, tab, 66.0)
+    assert tab.stats.print_rebuilds == prints + settles
+    assert app.store.load_autosave(tab.session.slot).proximal_length_mm == 66.0
 
 
 def test_a_fast_drag_coalesces_and_ends_on_the_last_value(app, client):
     tab = _tab(app)
     values = np.round(np.linspace(46.0, 74.0, 40), 1)
-    for v in values:
+    before = tab.stats.settles
+    for v in values[:-1]:
         client.set_value(SLIDER, float(v))
-    client.wait_for(lambda: tab.session.design.proximal_length_mm == values[-1])
-    _settled(tab)
+    settles = tab.stats.settles - before + _set_and_settle(client, tab, float(values[-1]))
     assert tab.stats.edits_applied <= len(values)
     assert tab.session.design.proximal_length_mm == values[-1]
-    tab.session.undo()
+    # a settle ends a drag in the history: one undo step per settle (one, unless the machine stalled mid-drag)
+    for _ in range(settles):
+        tab.session.undo()
     assert tab.session.design.proximal_length_mm == GripperDesign().proximal_length_mm
 
 
@@ -163,13 +171,84 @@ def test_two_tabs_keep_independent_designs_and_views(app, client):
 
 def test_a_new_tab_opens_the_last_autosaved_design(app, client):
     tab = _tab(app)
-    client.set_value(SLIDER, 52.0)
-    _settled(tab)
+    _set_and_settle(client, tab, 52.0)
     later = HeadlessClient(app.port)
     try:
+        later_tab = _tab(app, index=1, count=2)
+        assert later_tab.session.slot != tab.session.slot
         assert later.gui(SLIDER)["value"] == 52.0
     finally:
         later.close()
+
+
+def _reload(app: StudioApp, tab_id: str) -> tuple[HeadlessClient, StudioTab]:
+    """Connect as the browser tab `tab_id` (a reload of it) and wait until its design is in place."""
+    before = set(app.tabs)
+    c = HeadlessClient(app.port, tab_id=tab_id)
+    c.wait_for(lambda: set(app.tabs) - before)
+    tab = app.tabs[(set(app.tabs) - before).pop()]
+    c.wait_for(lambda: tab.session.slot == tab_id)
+    tab.worker.wait_idle()
+    return c, tab
+
+
+def test_each_browser_tab_autosaves_to_its_own_slot_and_a_reload_brings_its_design_back(tmp_path):
+    app = StudioApp(port=0, designs_dir=tmp_path, settle_s=0.1)
+    try:
+        a, tab_a = _reload(app, "tab-a")
+        b, tab_b = _reload(app, "tab-b")
+        _set_and_settle(a, tab_a, 52.0)
+        _set_and_settle(b, tab_b, 66.0)
+        a.close()
+        b.close()
+        a, tab_a = _reload(app, "tab-a")
+        b, tab_b = _reload(app, "tab-b")
+        assert tab_a.session.design.proximal_length_mm == 52.0
+        assert tab_a.fields["proximal_length_mm"].value == 52.0
+        assert tab_b.session.design.proximal_length_mm == 66.0
+        assert app.store.load_autosave("tab-a").proximal_length_mm == 52.0
+        a.close()
+        b.close()
+    finally:
+        app.stop()
+
+
+def test_a_duplicated_tab_with_the_same_id_gets_a_slot_of_its_own(app):
+    a, tab_a = _reload(app, "tab-dup")
+    try:
+        before = set(app.tabs)
+        b = HeadlessClient(app.port, tab_id="tab-dup")
+        try:
+            b.wait_for(lambda: set(app.tabs) - before)
+            tab_b = app.tabs[(set(app.tabs) - before).pop()]
+            b.wait_for(lambda: b.tab_id != "tab-dup")  # the studio wrote a new id into that tab
+            assert tab_b.session.slot == b.tab_id != tab_a.session.slot
+        finally:
+            b.close()
+    finally:
+        a.close()
+
+
+def test_serve_with_a_design_starts_new_tabs_from_it_and_leaves_every_autosave_alone(tmp_path):
+    first = StudioApp(port=0, designs_dir=tmp_path, settle_s=0.1)
+    try:
+        c, tab = _reload(first, "tab-a")
+        _set_and_settle(c, tab, 52.0)
+        c.close()
+    finally:
+        first.stop()
+    saved = {p: p.read_bytes() for p in tmp_path.rglob("*.toml")}
+    second = StudioApp(port=0, designs_dir=tmp_path, design=GripperDesign(distal_length_mm=30.0))
+    try:
+        c, tab = _reload(second, "tab-new")
+        assert tab.session.design.distal_length_mm == 30.0
+        c.close()
+        c, tab = _reload(second, "tab-a")
+        assert tab.session.design.proximal_length_mm == 52.0
+        c.close()
+    finally:
+        second.stop()
+    assert {p: p.read_bytes() for p in tmp_path.rglob("*.toml")} == saved
 
 
 def test_a_design_saved_by_name_loads_back_from_the_files_tab(app, client):
@@ -248,20 +327,33 @@ def _simulated(app: StudioApp, client: HeadlessClient) -> StudioTab:
     return tab
 
 
-def test_simulate_shows_the_outcome_then_play_sends_the_replay_poses(app, client):
+def test_simulate_shows_the_outcome_then_play_sends_the_replay_frames_in_order_to_the_last(app, client):
     tab = _simulated(app, client)
     traj = tab.session.last_trajectory
     assert traj.outcome in tab.outcome.content
     client.wait_for(lambda: [m for m in client.find("NotificationShowMessage")
                              if m["props"]["title"] == "Simulation done"])
-    before = len(_positions(client, "/replay/finger_0_distal"))
+    node = "/replay/finger_0_distal"
+    before = len(_positions(client, node))
     client.set_value("Speed", "2x")
     client.click("Play")
-    client.wait_for(lambda: len(_positions(client, "/replay/finger_0_distal")) > before + 5, timeout=60)
-    sent = _positions(client, "/replay/finger_0_distal")
-    assert len({tuple(np.round(p, 6)) for p in sent[before:]}) > 1  # the distal link moves
-    client.wait_for(lambda: not tab.player.playing, timeout=60)
-    assert tab.player.time.value == pytest.approx(tab.player.time.max)
+    # how many frames a replay sends depends on the machine's speed; what it sends does not
+    client.wait_for(lambda: tab.player.time.value == pytest.approx(tab.player.time.max) and not tab.player.playing,
+                    timeout=120)
+    replay = tab.session.replay
+    b = replay.keys.index("finger_0_distal")
+    frames = replay.positions_mm[:, b] / 1000
+    last = frames[-1]
+    client.wait_for(lambda: np.allclose(_positions(client, node)[-1], last, atol=1e-6))
+    sent = _positions(client, node)[before:]
+    assert sent, "Play sent no pose of the distal link"
+    k = 0
+    for p in sent:  # each pose sent is a frame at or after the one sent before it
+        matches = np.flatnonzero(np.all(np.abs(frames[k:] - p) < 1e-6, axis=1))
+        assert matches.size, f"a pose sent after Play is not a later frame of the replay: {p}"
+        k += int(matches[0])
+    assert np.allclose(sent[-1], last, atol=1e-6)  # playback ends on the last frame
+    assert np.abs(np.asarray(sent) - frames[0]).max() > 1e-6  # and the distal link moved
 
 
 def test_scrubbing_the_replay_time_poses_every_body_at_that_frame(app, client):
@@ -415,15 +507,18 @@ def test_a_server_restart_brings_the_last_design_back(tmp_path):
     c = HeadlessClient(first.port)
     try:
         tab = _tab(first)
-        c.set_value(SLIDER, 49.5)
-        _settled(tab)
+        _set_and_settle(c, tab, 49.5)
+        tab_id = c.tab_id
     finally:
         c.close()
         first.stop()
     second = StudioApp(port=0, designs_dir=tmp_path)
-    c = HeadlessClient(second.port)
+    c = HeadlessClient(second.port, tab_id=tab_id)
     try:
-        assert c.gui(SLIDER)["value"] == 49.5
+        tab = _tab(second)
+        c.wait_for(lambda: tab.session.slot == tab_id)
+        tab.worker.wait_idle()
+        assert tab.fields["proximal_length_mm"].value == 49.5
     finally:
         c.close()
         second.stop()
@@ -455,10 +550,8 @@ def test_cancel_stops_a_running_simulation_and_the_tab_keeps_working(app, client
 
 def test_two_separate_drags_of_one_slider_undo_one_at_a_time(app, client):
     tab = _tab(app)
-    client.set_value(SLIDER, 60.0)
-    _settled(tab)
-    client.set_value(SLIDER, 70.0)
-    _settled(tab)
+    _set_and_settle(client, tab, 60.0)
+    _set_and_settle(client, tab, 70.0)
     client.set_value("History", "Undo")
     client.wait_for(lambda: tab.session.design.proximal_length_mm == 60.0)
 

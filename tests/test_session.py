@@ -276,6 +276,9 @@ def test_the_printability_readout_comes_from_the_cad_checks(session):
 @pytest.mark.parametrize("export", ["export_3mf", "export_urdf_zip"])
 def test_the_3mf_and_urdf_exports_are_non_empty_files(session, export):
     data = getattr(session, export)()
+    if export == "export_3mf":
+        name, data = data
+        assert name == "gripper_plate.3mf"
     assert len(data) > 1000
     if export == "export_urdf_zip":
         with zipfile.ZipFile(io.BytesIO(data)) as zf:

@@ -9,8 +9,6 @@ import pytest
 from studio.cli import main
 from studio.sim.trajectory import Trajectory
 
-pytest.importorskip("cad.urdf", reason="the gripper URDF generator (cad.urdf) has not landed yet")
-
 
 @pytest.mark.slow
 def test_simulate_close_saves_a_trajectory_and_prints_its_outcome_as_json(tmp_path, capsys):

@@ -14,8 +14,6 @@ from studio.mechanism import FingerMechanism
 from studio.sim.trajectory import Trajectory
 from studio.sim.trial import Scene, run_trial
 
-pytest.importorskip("cad.urdf", reason="the gripper URDF generator (cad.urdf) has not landed yet")
-
 #: Gripper lying on its side: fingers along world +x, joint axes along world z, so that gravity
 #: does not act on the flexion and free closing is set by tendon and springs alone.
 SIDEWAYS_WXYZ = (0.5, 0.5, 0.5, 0.5)

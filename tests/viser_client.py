@@ -6,6 +6,7 @@ The protocol is internal to viser and version-coupled; this helper is pinned to 
 from __future__ import annotations
 
 import asyncio
+import re
 import threading
 import time
 import uuid
@@ -52,11 +53,26 @@ def decode_server_frame(raw: bytes) -> list[dict[str, Any]]:
 WAIT_S = 60.0
 
 
-class HeadlessClient:
-    """Connects like a browser tab, records every message with its arrival time, sends GUI events."""
+#: What the studio's tab-identity script does in a browser, replayed here: it copies the tab id kept in
+#: sessionStorage into a localStorage key (studio/server/identity.py), or writes a new tab id.
+_HANDOVER_JS = re.compile(r'localStorage\.setItem\("viser-user:" \+ "([^"]+)", id\)')
+_WRITE_ID_JS = re.compile(r'sessionStorage\.setItem\("gripper-studio-tab", "([^"]+)"\)')
 
-    def __init__(self, port: int, timeout: float = WAIT_S) -> None:
+
+class HeadlessClient:
+    """Connects like a browser tab, records every message with its arrival time, sends GUI events.
+
+    Args:
+        port: the server's port.
+        tab_id: the id this "browser tab" keeps in its sessionStorage (None: a new tab, which gets
+            one from the studio's script like a browser does); reconnect with the same id to act
+            as a reload of that tab.
+    """
+
+    def __init__(self, port: int, timeout: float = WAIT_S, tab_id: str | None = None) -> None:
         self.port = port
+        self.tab_id = tab_id
+        self.local_storage: dict[str, str] = {}
         self.messages: list[dict[str, Any]] = []
         self.arrivals: list[float] = []
         self._lock = threading.Lock()
@@ -88,8 +104,28 @@ class HeadlessClient:
                 with self._lock:
                     self.messages.extend(msgs)
                     self.arrivals.extend([now] * len(msgs))
+                for m in msgs:
+                    await self._act_like_a_browser(m)
         except websockets.ConnectionClosed:
             pass
+
+    async def _act_like_a_browser(self, m: dict[str, Any]) -> None:
+        """The browser's side of the scripts and localStorage requests the studio sends."""
+        if m["type"] == "RunJavascriptMessage":
+            written = _WRITE_ID_JS.search(m["source"])
+            if written:
+                self.tab_id = written.group(1)
+            handover = _HANDOVER_JS.search(m["source"])
+            if handover:
+                if self.tab_id is None:
+                    self.tab_id = str(uuid.uuid4())
+                self.local_storage[handover.group(1)] = self.tab_id
+        elif m["type"] == "LocalStorageGetItemRequestMessage":
+            await self.ws.send(msgspec.msgpack.encode({
+                "type": "LocalStorageGetItemResponseMessage", "value": self.local_storage.get(m["key"]),
+                "error": None, "request_uuid": m["request_uuid"]}))
+        elif m["type"] == "LocalStorageRemoveItemMessage":
+            self.local_storage.pop(m["key"], None)
 
     def send(self, msg: dict[str, Any]) -> None:
         asyncio.run_coroutine_threadsafe(self.ws.send(msgspec.msgpack.encode(msg)), self._loop).result(5)

@@ -22,8 +22,8 @@ class StudioApp:
         port: TCP port; 0 picks a free one. viser moves to the next free port if it is taken,
             so read `port` afterwards.
         designs_dir: where designs autosave and are saved by name (None: the user's data folder).
-        design: a design every new tab starts from (written as the autosave, so it is also what a
-            reload brings back); None restores the last autosave.
+        design: the design a tab seen for the first time starts from (the autosaves are left as they
+            are, and a reloaded tab gets its own last design back); None: the most recent autosave.
         settle_s: quiet time after a slider's last value before the print-resolution rebuild.
         verbose: viser's connection log.
         lighting: "full" (viser's environment map and shadow-casting lights) or "simple" (default
@@ -38,9 +38,8 @@ class StudioApp:
         if lighting not in LIGHTING:
             raise ValueError(f"lighting = {lighting!r}: allowed are {', '.join(LIGHTING)}")
         self.store = DesignStore(designs_dir)
-        if design is not None:
-            self.store.autosave(design)
-        self.config = TabConfig(store=self.store, settle_s=settle_s)
+        self.config = TabConfig(store=self.store, settle_s=settle_s, initial_design=design,
+                                slots_in_use=self._slots_in_use)
         self.server = viser.ViserServer(host=host, port=port, label="Gripper Studio", verbose=verbose)
         self.server.gui.configure_theme(show_share_button=False, control_width="large", dark_mode=False,
                                         brand_color=(235, 140, 60))
@@ -73,6 +72,10 @@ class StudioApp:
         host = self.host
         shown = "127.0.0.1" if host in ("0.0.0.0", "") else host
         return f"http://{shown}:{self.port}/"
+
+    def _slots_in_use(self) -> set[str]:
+        with self._tabs_lock:
+            return {t.session.slot for t in self.tabs.values() if t.session.slot is not None}
 
     def _connect(self, client: viser.ClientHandle) -> None:
         tab = StudioTab(self.server, client, self.config)

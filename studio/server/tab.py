@@ -12,13 +12,16 @@ import time
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 import viser
 
+from studio.design import GripperDesign
 from studio.errors import DesignError, JobCancelledError, StudioError
+from studio.server.identity import new_tab_id, read_tab_id
 from studio.server.panels import build_design_panels, sync_panels
 from studio.server.player import Player
 from studio.server.plots import TrajectoryPlots
@@ -44,14 +47,11 @@ SETTLE_S = 0.3
 
 NoteColor = Literal["blue", "green", "red", "yellow", "gray"]
 NO_OBJECT = "(no object)"
-HELP_FILE = Path(__file__).resolve().parents[2] / "static" / "help.md"
 
 
 def help_text() -> str:
-    """The Help tab's Markdown (static/help.md in the source tree)."""
-    if HELP_FILE.exists():
-        return HELP_FILE.read_text(encoding="utf-8")
-    return "The help text (static/help.md) is not installed; see the project's README."
+    """The Help tab's Markdown (studio/server/help.md, installed with the package)."""
+    return resources.files("studio.server").joinpath("help.md").read_text(encoding="utf-8")
 PLOT_TITLES = ("Joint angles [deg]", "Tendon force [N]", "Contact force [N]", "Hall sensors [deg]")
 
 
@@ -62,6 +62,19 @@ class TabConfig:
     store: DesignStore
     settle_s: float = SETTLE_S
     max_upload_bytes: int = MAX_UPLOAD_BYTES
+    #: The design a tab seen for the first time starts from; None: the most recent autosave of any tab.
+    initial_design: GripperDesign | None = None
+    #: The autosave slots of the tabs connected now (a new tab must not take one of them).
+    slots_in_use: Callable[[], set[str]] = field(default=set)
+
+    def start_design(self) -> tuple[GripperDesign, str | None]:
+        """The design a new tab starts from, and a notice when the autosave could not be read."""
+        if self.initial_design is not None:
+            return self.initial_design, None
+        try:
+            return self.store.load_latest_autosave() or GripperDesign(), None
+        except StudioError as exc:
+            return GripperDesign(), f"the autosaved design could not be restored: {exc}"
 
 
 @dataclass
@@ -72,6 +85,10 @@ class TabStats:
     print_rebuilds: int = 0
     edits_applied: int = 0
     edits_refused: int = 0
+    #: Settles done (print rebuild, readout, autosave): what a test waits for instead of sleeping.
+    settles: int = 0
+    #: The design as of the last settle.
+    settled_design: GripperDesign | None = None
     #: (event received, mesh update queued) perf_counter pairs of the last edits.
     latencies: list[tuple[float, float]] = field(default_factory=list)
 
@@ -90,7 +107,10 @@ class StudioTab:
         self.client = client
         self.config = config
         self.stats = TabStats()
-        self.session = Session(store=config.store, autosave=False)
+        start, notice = config.start_design()
+        self.session = Session(start, store=config.store, autosave=False, slot=new_tab_id())
+        if notice:
+            self.session.notices.append(notice)
         self.worker = SessionWorker(f"studio-tab-{client.client_id}", self._on_job_error)
         self._lock = threading.Lock()
         self._pending: dict[str, Any] = {}
@@ -101,8 +121,7 @@ class StudioTab:
         self._grasp_mode = False
         self.view = StudioView(client.scene)
         self._build_gui()
-        for notice in self.session.notices:
-            self.notify("Design not restored", notice, color="yellow")
+        self.worker.submit("identify", self._identify)
         self.worker.submit("rebuild", lambda: self._rebuild("print"))
         self.worker.submit("readout", self._update_readout)
 
@@ -203,7 +222,7 @@ class StudioTab:
         with gui.add_folder("Download"):
             for label, job in (
                 ("Download STL (zip)", lambda: ("gripper_stl.zip", self.session.export_stl_zip())),
-                ("Download 3MF plate", lambda: ("gripper_plate.3mf", self.session.export_3mf())),
+                ("Download 3MF plate", self.session.export_3mf),
                 ("Download URDF package", lambda: ("gripper_urdf.zip", self.session.export_urdf_zip())),
                 ("Download everything (zip)", lambda: ("gripper_bundle.zip", self.session.export_bundle())),
                 ("Download design (TOML)", lambda: ("gripper_design.toml", self.session.export_design())),
@@ -304,6 +323,8 @@ class StudioTab:
         self._update_readout()
         self.session.autosave_now()
         self._refresh_saved()
+        self.stats.settled_design = self.session.design
+        self.stats.settles += 1
 
     def _show_preview(self) -> None:
         poses = self.session.preview_poses(self.preview.value)
@@ -463,6 +484,16 @@ class StudioTab:
         if replay is None:
             raise StudioError("nothing to replay yet: run a simulation first")
         return "gripper_replay.html", replay_html(replay)
+
+    def _identify(self) -> None:
+        """Take the browser tab's own autosave slot; a tab seen before gets its last design back."""
+        slot, remembered = read_tab_id(self.client, self.config.slots_in_use() - {self.session.slot or ""})
+        change = self.session.attach_slot(slot, restore=remembered)
+        if change is not None:
+            sync_panels(self.fields, self.session.design)
+        for notice in self.session.notices:
+            self.notify("Design not restored", notice, color="yellow")
+        self.session.notices.clear()
 
     def _after_design_change(self, change: Change | None, what: str) -> None:
         if change is None:

@@ -10,10 +10,12 @@ it directly.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import os
 import sys
 import tempfile
+import threading
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +26,7 @@ import pybullet as pb
 import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
+from cad.urdf import cached_urdf_package
 from studio.design import GripperDesign
 from studio.errors import SimulationError
 
@@ -49,8 +52,6 @@ FINGER_JOINTS = ("proximal_joint", "distal_joint")
 #: A point or vector: any sequence of floats or a numpy array.
 Vec = Sequence[float] | np.ndarray
 
-_URDF_CACHE: dict[tuple[Any, ...], Path] = {}
-_URDF_DIR: Path | None = None
 
 
 def xyzw_to_wxyz(q: Sequence[float]) -> tuple[float, float, float, float]:
@@ -62,41 +63,51 @@ def wxyz_to_xyzw(q: Sequence[float]) -> tuple[float, float, float, float]:
 
 
 def gripper_urdf(design: GripperDesign, resolution: str = "draft") -> Path:
-    """The CAD package's URDF for a design, generated once per design and process."""
-    global _URDF_DIR
-    key = (tuple(sorted(design.to_dict().items())), resolution)
-    cached = _URDF_CACHE.get(key)
-    if cached is not None and cached.exists():
-        return cached
-    try:
-        from cad.urdf import write_urdf_package
-    except ImportError as exc:  # pragma: no cover - only before the CAD package exists
-        raise SimulationError(f"the gripper URDF cannot be built: cad.urdf is missing ({exc})") from None
-    if _URDF_DIR is None:
-        _URDF_DIR = Path(tempfile.mkdtemp(prefix="studio_sim_urdf_"))
-    out = _URDF_DIR / f"design_{len(_URDF_CACHE)}"
-    path = Path(write_urdf_package(design, out, resolution=resolution))
-    _URDF_CACHE[key] = path
+    """The design's URDF package in the bounded cache folder (cad.urdf), remembered for the last few
+    designs of this process."""
+    return _gripper_urdf(design, resolution)
+
+
+@functools.lru_cache(maxsize=16)
+def _gripper_urdf_cached(design: GripperDesign, resolution: str) -> Path:
+    return cached_urdf_package(design, resolution)
+
+
+def _gripper_urdf(design: GripperDesign, resolution: str) -> Path:
+    path = _gripper_urdf_cached(design, resolution)
+    if not path.is_file():  # removed from the cache folder meanwhile
+        _gripper_urdf_cached.cache_clear()
+        path = _gripper_urdf_cached(design, resolution)
     return path
+
+
+#: One redirection of the process's stdout at a time: two threads that each saved and restored fd 1
+#: could restore each other's /dev/null (stdout lost for good) or let a connect print between them.
+_STDOUT_LOCK = threading.Lock()
 
 
 @contextlib.contextmanager
 def quiet_stdout() -> Iterator[None]:
-    """Silence pybullet's C-level "argv[0]=" line on connect, so that `--json` output stays JSON."""
-    try:
-        fd = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):  # captured or replaced stdout: nothing to protect
-        yield
-        return
-    sys.stdout.flush()
-    saved = os.dup(fd)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), fd)
+    """Silence pybullet's C-level "argv[0]=" line on connect, so that `--json` output stays JSON.
+
+    The C library writes to file descriptor 1 whatever Python's `sys.stdout` is, so fd 1 itself is
+    pointed at /dev/null, under a process-wide lock (the server connects from several threads).
+    """
+    with _STDOUT_LOCK:
+        with contextlib.suppress(AttributeError, OSError, ValueError):
+            sys.stdout.flush()
+        try:
+            saved = os.dup(1)
+        except OSError:  # no fd 1 at all: nothing to protect
             yield
-    finally:
-        os.dup2(saved, fd)
-        os.close(saved)
+            return
+        try:
+            with open(os.devnull, "w") as null:
+                os.dup2(null.fileno(), 1)
+                yield
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
 
 
 @dataclass(frozen=True)
