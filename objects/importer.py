@@ -125,7 +125,7 @@ def _import(source: str | Path | bytes, label: str, filename: str | None, name: 
         mass_g = volume * 1e-3 * rho
         why = "the default" if density is None else "the given"
         messages.append(f"mass {mass_g:.1f} g from {why} density {rho:g} g/cm³ over {volume / 1e3:.1f} cm³")
-    obj_name = _name(name, label)
+    obj_name = object_name(name if name is not None else Path(label).stem, label)
     tags = ["imported"] + (["light"] if mass_g <= LIGHT_MASS_G else [])
     if mesh.volume < 0.95 * mesh.convex_hull.volume:
         tags.append("concave")
@@ -341,9 +341,9 @@ def _dims(extents: np.ndarray) -> str:
     return " x ".join(f"{v:.3g}" for v in extents) + " mm"
 
 
-def _name(name: str | None, label: str) -> str:
-    raw = name if name is not None else Path(label).stem
-    clean = re.sub(r"[^a-z0-9_]+", "_", raw.strip().lower()).strip("_")
+def object_name(raw: str, label: str = "object") -> str:
+    """The registry name an imported object gets from a name or file stem: lower_snake_case."""
+    clean = re.sub(r"[^a-z0-9_]+", "_", raw.strip().lower()).strip("_")[:64]
     if not clean:
         raise ObjectError(f"{label}: name {raw!r} has no letters or digits; pass name=")
     return clean

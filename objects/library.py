@@ -19,6 +19,7 @@ import numpy as np
 
 from objects import shape
 from objects.household import LIGHT_MASS_G, HouseholdObject
+from objects.user import UserLibrary
 from studio.errors import ObjectError
 
 _YCB = ("YCB object set, Calli et al., 'Benchmarking in Manipulation Research Using the Yale-CMU-Berkeley "
@@ -241,6 +242,11 @@ def object_names() -> list[str]:
     return [s.name for s in SPECS]
 
 
+def all_object_names() -> list[str]:
+    """The library's objects, then the user's imported ones (objects.user)."""
+    return object_names() + [n for n in UserLibrary().names() if n not in _BY_NAME]
+
+
 def get_spec(name: str) -> ObjectSpec:
     """The spec of one object (its reference volume and tolerance), by name."""
     try:
@@ -249,19 +255,28 @@ def get_spec(name: str) -> ObjectSpec:
         raise ObjectError(_unknown(name)) from None
 
 
-@cache
 def get_object(name: str) -> HouseholdObject:
-    """The library object called `name`.
+    """The library object called `name`, else the user's imported object of that name (objects.user).
 
     Raises:
         ObjectError: for an unknown name, listing the known names (and the closest one).
     """
-    return get_spec(name).make()
+    if name in _BY_NAME:
+        return _library_object(name)
+    user = UserLibrary()
+    if name in user.names():
+        return user.get(name)
+    raise ObjectError(_unknown(name))
+
+
+@cache
+def _library_object(name: str) -> HouseholdObject:
+    return _BY_NAME[name].make()
 
 
 def list_objects() -> list[HouseholdObject]:
     """All 18 objects, in the library's stable order."""
-    return [get_object(n) for n in object_names()]
+    return [_library_object(n) for n in object_names()]
 
 
 def objects_with_tag(tag: str) -> list[HouseholdObject]:
@@ -282,6 +297,8 @@ def all_tags() -> list[str]:
 
 
 def _unknown(name: str) -> str:
-    close = difflib.get_close_matches(name, object_names(), n=1)
+    user = UserLibrary().names()
+    close = difflib.get_close_matches(name, object_names() + user, n=1)
     hint = f" Did you mean {close[0]!r}?" if close else ""
-    return f"unknown object {name!r}.{hint} Available names: {', '.join(object_names())}"
+    mine = f"; your imported objects: {', '.join(user)}" if user else ""
+    return f"unknown object {name[:60]!r}.{hint} Available names: {', '.join(object_names())}{mine}"

@@ -618,10 +618,11 @@ class Session:
     # ------------------------------------------------------------ objects
 
     def object_names(self) -> list[str]:
-        """The library's objects, then the meshes uploaded in this session."""
-        from objects.library import object_names
+        """The library's objects, the user's imported ones, then the meshes uploaded in this session."""
+        from objects.library import all_object_names
 
-        return object_names() + [n for n in self._uploaded if n not in object_names()]
+        known = all_object_names()
+        return known + [n for n in self._uploaded if n not in known]
 
     @property
     def object_name(self) -> str | None:
@@ -680,14 +681,16 @@ class Session:
         Raises:
             ObjectError: the file is too big, unreadable or not a usable solid (names the file).
         """
-        from objects.importer import import_mesh
-        from objects.library import object_names
+        from objects.importer import import_mesh, object_name
+        from objects.library import all_object_names
 
         if len(content) > MAX_UPLOAD_BYTES:
             raise ObjectError(f"{filename}: {len(content) / 1e6:.1f} MB is over the upload limit of "
                               f"{MAX_UPLOAD_BYTES / 1e6:.0f} MB")
-        stem = Path(filename).stem or "uploaded"
-        name = stem if stem not in object_names() else f"{stem} (uploaded)"
+        # the name the importer will give it, so that "Mug.stl" cannot hide the library's "mug"
+        name = object_name(Path(filename).stem or "uploaded", filename)
+        if name in all_object_names():
+            name = f"{name}_uploaded"
         result = import_mesh(content, filename=filename, name=name)
         self._uploaded[result.object.name] = result.object
         self._object_name = result.object.name

@@ -13,5 +13,6 @@ os.environ["GRIPPER_STUDIO_CACHE_DIR"] = tempfile.mkdtemp(prefix="gripper_studio
 
 @pytest.fixture(autouse=True)
 def _designs_dir_in_tmp(tmp_path_factory, monkeypatch):
-    """No test writes designs into the user's data folder."""
+    """No test writes designs or objects into the user's data folder."""
     monkeypatch.setenv("GRIPPER_STUDIO_DESIGNS_DIR", str(tmp_path_factory.mktemp("designs")))
+    monkeypatch.setenv("GRIPPER_STUDIO_OBJECTS_DIR", str(tmp_path_factory.mktemp("objects")))

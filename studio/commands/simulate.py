@@ -6,6 +6,7 @@ import argparse
 import sys
 from typing import Any
 
+from objects.importer import UNITS_TO_MM
 from studio.cli import add_design_options, add_json_option, design_from_args, emit
 from studio.design import MECHANISMS
 
@@ -18,9 +19,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(held / ejected / missed / dropped / placed) with its reason; --out saves the replay as .npz.")
     add_design_options(p)
     what = p.add_mutually_exclusive_group(required=True)
-    what.add_argument("--object", metavar="NAME", help="library object (`studio objects list`)")
+    what.add_argument("--object", metavar="NAME", help="library or imported object (`studio objects list`)")
     what.add_argument("--mesh", metavar="FILE", help="user mesh (STL, OBJ, PLY, …) imported as the object")
     p.add_argument("--mass-g", type=float, default=None, help="mass of a --mesh object in grams")
+    p.add_argument("--units", default="auto", choices=("auto", *UNITS_TO_MM),
+                   help="units of a --mesh file; auto: largest extent < 1 -> m, 1 to 5 -> cm, else mm")
     p.add_argument("--mechanism", choices=MECHANISMS, default=None, help="tendon network (default: the design's)")
     p.add_argument("--trial", choices=("close", "lift", "pick_place"), default="close")
     p.add_argument("--approach", choices=("top", "side"), default="top",
@@ -37,7 +40,7 @@ def object_from_args(args: argparse.Namespace) -> Any:
     if getattr(args, "mesh", None):
         from objects.importer import import_mesh
 
-        return import_mesh(args.mesh, mass_g=args.mass_g).object
+        return import_mesh(args.mesh, mass_g=args.mass_g, units=getattr(args, "units", "auto")).object
     from objects.library import get_object
 
     return get_object(args.object)
