@@ -524,6 +524,10 @@ class Session:
         if self.autosave_enabled:
             self.autosave_now()
 
+    def mark_for_autosave(self) -> None:
+        """The next `autosave_now()` writes the design even if it did not change (a new slot)."""
+        self._dirty = True
+
     def autosave_now(self) -> bool:
         """Write the current design to the store's autosave if it changed; True when written."""
         if not self._dirty:

@@ -67,21 +67,32 @@ def app(tmp_path_factory) -> Iterator[StudioApp]:
     a.stop()
 
 
-def _open(browser, app: StudioApp):
+def _open(browser, app: StudioApp, page=None):
+    """Open the studio in a new page, or reload `page`; returns the page and its (new) server tab."""
     before = set(app.tabs)
-    page = browser.new_page()
-    page.set_default_timeout(ACTION_TIMEOUT_MS)
-    page.goto(f"{app.url}?fixedDpr=1")
+    if page is None:
+        page = browser.new_page()
+        page.set_default_timeout(ACTION_TIMEOUT_MS)
+        page.goto(f"{app.url}?fixedDpr=1")
+    else:
+        page.reload()
     page.wait_for_function("() => !document.body.innerText.includes('Connecting...')", timeout=120_000)
     page.get_by_text("Proximal length [mm]").first.wait_for(timeout=120_000)
-    t0 = time.monotonic()
-    while not set(app.tabs) - before:
-        assert time.monotonic() - t0 < 30, "the tab did not register on the server"
-        time.sleep(0.02)
+    _until(lambda: set(app.tabs) - before, "the tab did not register on the server")
     tab = app.tabs[(set(app.tabs) - before).pop()]
-    tab.worker.wait_idle()
+    assert tab.identified.wait(120), "the browser did not tell the tab's id"
+    tab.worker.wait_idle(120)
     page.wait_for_function(f"() => ({MESH_LENGTH_JS})('/gripper/finger_0_proximal') !== null", timeout=120_000)
     return page, tab
+
+
+def _until(pred, what: str, timeout_s: float = 120.0):
+    """Wait for a server-side condition; the wait ends as soon as it holds."""
+    t0 = time.monotonic()
+    while not (r := pred()):
+        assert time.monotonic() - t0 < timeout_s, what
+        time.sleep(0.02)
+    return r
 
 
 def _slider_row(page, label: str):
@@ -112,7 +123,7 @@ def test_the_page_connects_and_shows_the_generated_panels_and_the_readout(browse
     try:
         for group in ("Links", "Pulleys & springs", "Motor & tendon", "Mechanism", "Print"):
             assert page.get_by_text(group, exact=True).count() >= 1
-        page.get_by_text("pulley ratio").first.wait_for(timeout=30_000)
+        page.get_by_text("pulley ratio").first.wait_for(timeout=120_000)
         scene_environment = page.evaluate("""() => {
           let o = window.__viserMutable.nodeRefFromName['/gripper/finger_0_proximal'];
           while (o.parent) o = o.parent;
@@ -169,13 +180,37 @@ def test_two_tabs_stay_independent(browser, app):
         box = _slider_row(page_a, "Distal length").locator("input:not([type='hidden'])")
         _type_number(box, "28")
         _wait_mesh_length(page_a, "/gripper/finger_0_distal", rendered_a + 28.0 - start)
-        page_b.wait_for_timeout(500)
+        _until(lambda: tab_a.stats.settled_design is not None and tab_a.stats.settled_design.distal_length_mm == 28.0,
+               "tab A did not settle")
+        tab_b.worker.wait_idle(120)
         assert _mesh_length_mm(page_b, "/gripper/finger_0_distal") == pytest.approx(rendered_b, abs=0.2)
         other = _slider_row(page_b, "Distal length").locator("input:not([type='hidden'])")
         assert float(other.input_value()) == pytest.approx(start)
         assert tab_b.session.design.distal_length_mm == start
         assert isinstance(tab_a, StudioTab) and tab_a.session.design.distal_length_mm == 28.0
         assert GripperDesign().distal_length_mm != 28.0
+    finally:
+        page_a.close()
+        page_b.close()
+
+
+def test_a_reloaded_tab_gets_its_own_design_back_and_the_other_tab_keeps_its_own(browser, app):
+    page_a, tab_a = _open(browser, app)
+    page_b, tab_b = _open(browser, app)
+    try:
+        assert tab_a.session.slot != tab_b.session.slot
+        for page, tab, value in ((page_a, tab_a, 29.0), (page_b, tab_b, 33.0)):
+            _type_number(_slider_row(page, "Distal length").locator("input:not([type='hidden'])"), f"{value:g}")
+            _until(lambda tab=tab, value=value: tab.stats.settled_design is not None
+                   and tab.stats.settled_design.distal_length_mm == value, "the edit did not settle")
+        slot_a = tab_a.session.slot
+        page_a, again = _open(browser, app, page_a)
+        assert again is not tab_a and again.session.slot == slot_a
+        assert again.session.design.distal_length_mm == 29.0
+        box = _slider_row(page_a, "Distal length").locator("input:not([type='hidden'])")
+        page_a.wait_for_function("(el) => Math.abs(parseFloat(el.value) - 29) < 1e-6", arg=box.element_handle(),
+                                 timeout=120_000)
+        assert tab_b.session.design.distal_length_mm == 33.0
     finally:
         page_a.close()
         page_b.close()
@@ -206,6 +241,6 @@ def test_simulate_then_play_moves_the_replayed_fingers_in_the_browser(browser, a
                 return now && now.some((v, i) => Math.abs(v - start[i]) > 1e-4);
             }}""", timeout=120_000)
         assert page.get_by_text(tab.session.last_trajectory.outcome, exact=True).count() >= 1
-        page.get_by_text("Joint angles [deg]").first.wait_for(timeout=30_000)
+        page.get_by_text("Joint angles [deg]").first.wait_for(timeout=120_000)
     finally:
         page.close()

@@ -187,8 +187,9 @@ def _reload(app: StudioApp, tab_id: str) -> tuple[HeadlessClient, StudioTab]:
     c = HeadlessClient(app.port, tab_id=tab_id)
     c.wait_for(lambda: set(app.tabs) - before)
     tab = app.tabs[(set(app.tabs) - before).pop()]
-    c.wait_for(lambda: tab.session.slot == tab_id)
+    assert tab.identified.wait(60)
     tab.worker.wait_idle()
+    assert tab.session.slot == tab_id
     return c, tab
 
 
@@ -213,16 +214,19 @@ def test_each_browser_tab_autosaves_to_its_own_slot_and_a_reload_brings_its_desi
         app.stop()
 
 
-def test_a_duplicated_tab_with_the_same_id_gets_a_slot_of_its_own(app):
+def test_a_second_connection_with_a_tabs_id_takes_its_slot_and_the_first_gets_a_new_one(app):
+    """A reload connects before the old connection is seen to close; a duplicated browser tab shares its
+    original's sessionStorage. Either way the newest connection keeps the id, the other moves."""
     a, tab_a = _reload(app, "tab-dup")
+    _set_and_settle(a, tab_a, 47.0)
     try:
-        before = set(app.tabs)
-        b = HeadlessClient(app.port, tab_id="tab-dup")
+        b, tab_b = _reload(app, "tab-dup")
         try:
-            b.wait_for(lambda: set(app.tabs) - before)
-            tab_b = app.tabs[(set(app.tabs) - before).pop()]
-            b.wait_for(lambda: b.tab_id != "tab-dup")  # the studio wrote a new id into that tab
-            assert tab_b.session.slot == b.tab_id != tab_a.session.slot
+            assert tab_b.session.design.proximal_length_mm == 47.0
+            a.wait_for(lambda: a.tab_id != "tab-dup")  # the studio wrote a new id into the first tab
+            a.wait_for(lambda: tab_a.session.slot == a.tab_id)
+            tab_a.worker.wait_idle()
+            assert app.store.load_autosave(a.tab_id).proximal_length_mm == 47.0
         finally:
             b.close()
     finally:

@@ -39,7 +39,7 @@ class StudioApp:
             raise ValueError(f"lighting = {lighting!r}: allowed are {', '.join(LIGHTING)}")
         self.store = DesignStore(designs_dir)
         self.config = TabConfig(store=self.store, settle_s=settle_s, initial_design=design,
-                                slots_in_use=self._slots_in_use)
+                                claim_slot=self._claim_slot)
         self.server = viser.ViserServer(host=host, port=port, label="Gripper Studio", verbose=verbose)
         self.server.gui.configure_theme(show_share_button=False, control_width="large", dark_mode=False,
                                         brand_color=(235, 140, 60))
@@ -73,9 +73,11 @@ class StudioApp:
         shown = "127.0.0.1" if host in ("0.0.0.0", "") else host
         return f"http://{shown}:{self.port}/"
 
-    def _slots_in_use(self) -> set[str]:
+    def _claim_slot(self, slot: str, claimant: StudioTab) -> None:
         with self._tabs_lock:
-            return {t.session.slot for t in self.tabs.values() if t.session.slot is not None}
+            holders = [t for t in self.tabs.values() if t is not claimant and t.session.slot == slot]
+        for tab in holders:
+            tab.take_new_slot()
 
     def _connect(self, client: viser.ClientHandle) -> None:
         tab = StudioTab(self.server, client, self.config)

@@ -20,9 +20,9 @@ from viser import _messages
 TAB_ID_KEY = "gripper-studio-tab"
 #: localStorage key (viser adds its own prefix) through which a client hands its tab id over.
 HANDOVER_KEY = "gripper-studio-tab-for-{client_id}"
-#: How long a tab waits for its browser to answer before it takes a new id.
-ANSWER_TIMEOUT_S = 10.0
-
+#: How long a tab waits for its browser to answer before it keeps the new id it started with (a page
+#: loading in software WebGL on a busy machine can take tens of seconds to run the script).
+ANSWER_TIMEOUT_S = 120.0
 _ID_RE = re.compile(r"^[A-Za-z0-9-]{1,64}$")
 
 _READ_JS = """(function () {{
@@ -52,12 +52,11 @@ def new_tab_id() -> str:
     return str(uuid.uuid4())
 
 
-def read_tab_id(client: viser.ClientHandle, in_use: set[str], timeout_s: float = ANSWER_TIMEOUT_S) -> tuple[str, bool]:
+def read_tab_id(client: viser.ClientHandle, timeout_s: float = ANSWER_TIMEOUT_S) -> tuple[str, bool]:
     """The tab's id and whether the browser remembered it (False: a new id was given).
 
     A browser that does not answer in time (scripts, a blocked storage) gets a new id for this
-    connection. An id already held by another connected tab (a duplicated browser tab copies its
-    sessionStorage) is replaced by a new one, written back to the tab.
+    connection.
     """
     handover = HANDOVER_KEY.format(client_id=client.client_id)
     _run_js(client, _READ_JS.format(key=json.dumps(TAB_ID_KEY), prefix=json.dumps(_VISER_STORAGE_PREFIX),
@@ -68,9 +67,13 @@ def read_tab_id(client: viser.ClientHandle, in_use: set[str], timeout_s: float =
         value = None
     if value is not None:
         client.local_storage.remove_item(handover)
-    if value is not None and _ID_RE.match(value) and value not in in_use:
+    if value is not None and _ID_RE.match(value):
         return value, True
+    return new_tab_id(), False
+
+
+def give_new_tab_id(client: viser.ClientHandle) -> str:
+    """Write a new id into the tab's sessionStorage (a duplicated browser tab shares its original's)."""
     fresh = new_tab_id()
-    if value is not None:
-        _run_js(client, _WRITE_JS.format(key=json.dumps(TAB_ID_KEY), value=json.dumps(fresh)))
-    return fresh, False
+    _run_js(client, _WRITE_JS.format(key=json.dumps(TAB_ID_KEY), value=json.dumps(fresh)))
+    return fresh

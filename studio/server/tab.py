@@ -21,7 +21,7 @@ import viser
 
 from studio.design import GripperDesign
 from studio.errors import DesignError, JobCancelledError, StudioError
-from studio.server.identity import new_tab_id, read_tab_id
+from studio.server.identity import give_new_tab_id, new_tab_id, read_tab_id
 from studio.server.panels import build_design_panels, sync_panels
 from studio.server.player import Player
 from studio.server.plots import TrajectoryPlots
@@ -64,8 +64,8 @@ class TabConfig:
     max_upload_bytes: int = MAX_UPLOAD_BYTES
     #: The design a tab seen for the first time starts from; None: the most recent autosave of any tab.
     initial_design: GripperDesign | None = None
-    #: The autosave slots of the tabs connected now (a new tab must not take one of them).
-    slots_in_use: Callable[[], set[str]] = field(default=set)
+    #: Called when a tab takes its slot: any other tab holding that slot must take a new one.
+    claim_slot: Callable[[str, StudioTab], None] = lambda _slot, _tab: None
 
     def start_design(self) -> tuple[GripperDesign, str | None]:
         """The design a new tab starts from, and a notice when the autosave could not be read."""
@@ -121,7 +121,9 @@ class StudioTab:
         self._grasp_mode = False
         self.view = StudioView(client.scene)
         self._build_gui()
-        self.worker.submit("identify", self._identify)
+        #: Set once the browser tab's id (its autosave slot) is known and its design restored.
+        self.identified = threading.Event()
+        threading.Thread(target=self._identify, name=f"identify-{client.client_id}", daemon=True).start()
         self.worker.submit("rebuild", lambda: self._rebuild("print"))
         self.worker.submit("readout", self._update_readout)
 
@@ -486,14 +488,43 @@ class StudioTab:
         return "gripper_replay.html", replay_html(replay)
 
     def _identify(self) -> None:
-        """Take the browser tab's own autosave slot; a tab seen before gets its last design back."""
-        slot, remembered = read_tab_id(self.client, self.config.slots_in_use() - {self.session.slot or ""})
-        change = self.session.attach_slot(slot, restore=remembered)
-        if change is not None:
-            sync_panels(self.fields, self.session.design)
-        for notice in self.session.notices:
-            self.notify("Design not restored", notice, color="yellow")
-        self.session.notices.clear()
+        """(own thread) Ask the browser for the tab's id without holding up the first meshes."""
+        try:
+            slot, remembered = read_tab_id(self.client)
+        except Exception:  # a tab that left meanwhile, or a broken client: it keeps the slot it started with
+            self.identified.set()
+            return
+        self._submit("identify", lambda: self._adopt_slot(slot, remembered))
+
+    def _adopt_slot(self, slot: str, remembered: bool) -> None:
+        """Take the browser tab's own autosave slot; a tab seen before gets its last design back, unless
+        the user has already edited in this tab (then the edits stay and go to that slot)."""
+        try:
+            # the newest connection holding an id keeps it: a reload connects before the old one is seen to
+            # close (that can take the websocket's ping timeout); a duplicated browser tab's original moves
+            self.config.claim_slot(slot, self)
+            untouched = not self.session.can_undo
+            change = self.session.attach_slot(slot, restore=remembered and untouched)
+            if not untouched:
+                self.session.mark_for_autosave()
+                self.session.autosave_now()
+            if change is not None:
+                sync_panels(self.fields, self.session.design)
+                self._rebuild("print")
+                self._update_readout()
+            for notice in self.session.notices:
+                self.notify("Design not restored", notice, color="yellow")
+            self.session.notices.clear()
+        finally:
+            self.identified.set()
+
+    def take_new_slot(self) -> None:
+        """Move to a slot of its own (another connection claimed this one), keeping the design there."""
+        def move() -> None:
+            self.session.attach_slot(give_new_tab_id(self.client), restore=False)
+            self.session.mark_for_autosave()
+            self.session.autosave_now()
+        self._submit("new-slot", move)
 
     def _after_design_change(self, change: Change | None, what: str) -> None:
         if change is None:
