@@ -71,7 +71,7 @@ def _open(browser, app: StudioApp):
     before = set(app.tabs)
     page = browser.new_page()
     page.set_default_timeout(ACTION_TIMEOUT_MS)
-    page.goto(f"{app.url}?fixedDpr=1")
+    page.goto(f"{app.url}&fixedDpr=1")
     page.wait_for_function("() => !document.body.innerText.includes('Connecting...')", timeout=120_000)
     page.get_by_text("Proximal length [mm]").first.wait_for(timeout=120_000)
     t0 = time.monotonic()

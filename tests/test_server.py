@@ -31,7 +31,7 @@ def app(tmp_path):
 
 @pytest.fixture()
 def client(app):
-    c = HeadlessClient(app.port)
+    c = HeadlessClient(app.port, token=app.token)
     yield c
     c.close()
 
@@ -147,7 +147,7 @@ def test_the_design_download_is_the_current_design(app, client):
 
 
 def test_two_tabs_keep_independent_designs_and_views(app, client):
-    other = HeadlessClient(app.port)
+    other = HeadlessClient(app.port, token=app.token)
     try:
         a, b = _tab(app, 0, 2), _tab(app, 1, 2)
         client.set_value(SLIDER, 74.0)
@@ -165,7 +165,7 @@ def test_a_new_tab_opens_the_last_autosaved_design(app, client):
     tab = _tab(app)
     client.set_value(SLIDER, 52.0)
     _settled(tab)
-    later = HeadlessClient(app.port)
+    later = HeadlessClient(app.port, token=app.token)
     try:
         assert later.gui(SLIDER)["value"] == 52.0
     finally:
@@ -412,7 +412,7 @@ def test_the_optimiser_runs_with_a_convergence_plot_and_its_best_design_can_be_a
 
 def test_a_server_restart_brings_the_last_design_back(tmp_path):
     first = StudioApp(port=0, designs_dir=tmp_path, settle_s=0.1)
-    c = HeadlessClient(first.port)
+    c = HeadlessClient(first.port, token=first.token)
     try:
         tab = _tab(first)
         c.set_value(SLIDER, 49.5)
@@ -421,7 +421,7 @@ def test_a_server_restart_brings_the_last_design_back(tmp_path):
         c.close()
         first.stop()
     second = StudioApp(port=0, designs_dir=tmp_path)
-    c = HeadlessClient(second.port)
+    c = HeadlessClient(second.port, token=second.token)
     try:
         assert c.gui(SLIDER)["value"] == 49.5
     finally:
@@ -488,7 +488,7 @@ def test_a_replay_with_the_pick_place_arm_draws_every_arm_link_in_grey_and_poses
 @pytest.mark.parametrize("lighting", ["full", "simple"])
 def test_simple_lighting_drops_the_environment_map_and_shadows_and_adds_a_sky_light(tmp_path, lighting):
     a = StudioApp(port=0, designs_dir=tmp_path, lighting=lighting)
-    c = HeadlessClient(a.port)
+    c = HeadlessClient(a.port, token=a.token)
     try:
         _tab(a)
         env = c.find("EnvironmentMapMessage")

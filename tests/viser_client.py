@@ -53,10 +53,22 @@ WAIT_S = 60.0
 
 
 class HeadlessClient:
-    """Connects like a browser tab, records every message with its arrival time, sends GUI events."""
+    """Connects like a browser tab, records every message with its arrival time, sends GUI events.
 
-    def __init__(self, port: int, timeout: float = WAIT_S) -> None:
+    Args:
+        port: the studio's port (on 127.0.0.1).
+        token: sent as `?token=` in the websocket URL (the studio's access token).
+        origin: the Origin header a browser would send (None: none, like a non-browser client).
+        host_name: the name in the URL and so in the Host header (the socket still goes to 127.0.0.1).
+        cookie: a Cookie header.
+    """
+
+    def __init__(self, port: int, timeout: float = WAIT_S, *, token: str | None = None,
+                 origin: str | None = None, host_name: str = "127.0.0.1", cookie: str | None = None) -> None:
         self.port = port
+        self._uri = f"ws://{host_name}:{port}/" + (f"?token={token}" if token else "")
+        self._origin = origin
+        self._headers = {"Cookie": cookie} if cookie else None
         self.messages: list[dict[str, Any]] = []
         self.arrivals: list[float] = []
         self._lock = threading.Lock()
@@ -65,8 +77,8 @@ class HeadlessClient:
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._thread_main, daemon=True)
         self._thread.start()
-        if not self._ready.wait(timeout):
-            raise TimeoutError(f"could not connect to viser on port {port}: {self._error}")
+        if not self._ready.wait(timeout) or self._error is not None:
+            raise ConnectionError(f"could not connect to viser on port {port}: {self._error!r}") from self._error
 
     def _thread_main(self) -> None:
         asyncio.set_event_loop(self._loop)
@@ -74,11 +86,13 @@ class HeadlessClient:
 
     async def _main(self) -> None:
         try:
-            self.ws = await websockets.connect(f"ws://127.0.0.1:{self.port}",
-                                               subprotocols=[f"viser-v{viser.__version__}"], max_size=None)
+            self.ws = await websockets.connect(
+                self._uri, host="127.0.0.1", port=self.port, origin=self._origin,  # type: ignore[arg-type]
+                additional_headers=self._headers, subprotocols=[f"viser-v{viser.__version__}"], max_size=None)
             await self.ws.send(msgspec.msgpack.encode(CAMERA))
         except BaseException as exc:
             self._error = exc
+            self._ready.set()
             return
         self._ready.set()
         try:

@@ -10,6 +10,7 @@ import viser
 
 from studio.design import GripperDesign
 from studio.server import LIGHTING
+from studio.server.access import AccessPolicy, start_viser
 from studio.server.tab import SETTLE_S, StudioTab, TabConfig
 from studio.session import DesignStore
 
@@ -26,6 +27,9 @@ class StudioApp:
             reload brings back); None restores the last autosave.
         settle_s: quiet time after a slider's last value before the print-resolution rebuild.
         verbose: viser's connection log.
+        token: the secret every page and websocket must show (see studio.server.access): True
+            generates one (default), False serves without one (only allowed on a loopback host).
+        allowed_hosts: host names the studio may be reached by besides IP addresses and localhost.
         lighting: "full" (viser's environment map and shadow-casting lights) or "simple" (default
             lights without shadows and a sky/ground hemisphere light, no environment map), for
             browsers without a GPU: in software WebGL (SwiftShader, 1280 x 800) the environment map
@@ -34,14 +38,16 @@ class StudioApp:
 
     def __init__(self, *, host: str = "127.0.0.1", port: int = 8080, designs_dir: str | Path | None = None,
                  design: GripperDesign | None = None, settle_s: float = SETTLE_S,
-                 verbose: bool = False, lighting: str = "full") -> None:
+                 verbose: bool = False, lighting: str = "full", token: str | bool = True,
+                 allowed_hosts: tuple[str, ...] = ()) -> None:
         if lighting not in LIGHTING:
             raise ValueError(f"lighting = {lighting!r}: allowed are {', '.join(LIGHTING)}")
+        self.access = AccessPolicy.for_bind(host, token, allowed_hosts)
         self.store = DesignStore(designs_dir)
         if design is not None:
             self.store.autosave(design)
         self.config = TabConfig(store=self.store, settle_s=settle_s)
-        self.server = viser.ViserServer(host=host, port=port, label="Gripper Studio", verbose=verbose)
+        self.server = start_viser(self.access, host=host, port=port, label="Gripper Studio", verbose=verbose)
         self.server.gui.configure_theme(show_share_button=False, control_width="large", dark_mode=False,
                                         brand_color=(235, 140, 60))
         self.server.scene.set_up_direction("+z")
@@ -69,10 +75,18 @@ class StudioApp:
         return self.server.get_port()
 
     @property
+    def token(self) -> str | None:
+        return self.access.token
+
+    @property
     def url(self) -> str:
+        """The address to open, with the token (the one URL `studio serve` prints)."""
         host = self.host
-        shown = "127.0.0.1" if host in ("0.0.0.0", "") else host
-        return f"http://{shown}:{self.port}/"
+        shown = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
+        if ":" in shown:
+            shown = f"[{shown}]"
+        query = f"?token={self.token}" if self.token else ""
+        return f"http://{shown}:{self.port}/{query}"
 
     def _connect(self, client: viser.ClientHandle) -> None:
         tab = StudioTab(self.server, client, self.config)

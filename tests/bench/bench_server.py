@@ -33,7 +33,7 @@ def main() -> None:
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as designs:
         app = StudioApp(port=0, designs_dir=designs)
-        client = HeadlessClient(app.port)
+        client = HeadlessClient(app.port, token=app.token)
         try:
             tab = app.wait_for_tabs(1)[0]
             tab.worker.wait_idle()

@@ -23,7 +23,7 @@ def main(out: str, preview: float = 0.45, simulate_out: str | None = None) -> No
                 udd, executable_path="/usr/bin/chromium", headless=True, args=ARGS,
                 viewport={"width": 1400, "height": 860})
             page = ctx.pages[0]
-            page.goto(f"{app.url}?fixedDpr=1")
+            page.goto(f"{app.url}&fixedDpr=1")
             page.wait_for_function("() => !document.body.innerText.includes('Connecting...')", timeout=60_000)
             tab = app.wait_for_tabs(1)[0]
             tab.worker.wait_idle()
