@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from objects.glb import GlbHeaderError, census
 from objects.household import LIGHT_MASS_G, HouseholdObject, support_centre
 from studio.errors import ObjectError
 
@@ -35,6 +36,10 @@ MAX_SIZE_MM = 500.0
 #: Density used when neither mass_g nor density_g_per_cm3 is given: ABS/polystyrene, solid.
 DEFAULT_DENSITY_G_PER_CM3 = 1.05
 DEFAULT_FRICTION_RATIO = 0.5
+#: GLB limits besides the triangle count, checked on the file's header before anything is built:
+#: nodes in the scene graph, and the bytes all accessors decode to (a loader decodes every one).
+MAX_GLB_NODES = 10_000
+MAX_GLB_DECODED_BYTES = 64_000_000
 #: A mesh whose volume is below this share of its bounding box is treated as flat (zero volume).
 MIN_FILL_RATIO = 1e-6
 
@@ -210,6 +215,8 @@ def _parse(data: bytes, fmt: str, label: str, max_triangles: int) -> trimesh.Tri
         if len(data) < 84 + 50 * count:
             raise ObjectError(f"{label}: truncated binary STL: the header announces {count} triangles "
                               f"({84 + 50 * count} bytes) but the file has {len(data)} bytes")
+    if fmt == "glb":
+        _check_glb(data, label, max_triangles)
     try:
         loaded = trimesh.load(io.BytesIO(data), file_type=fmt, force="mesh", process=False)
     except Exception as exc:
@@ -217,6 +224,21 @@ def _parse(data: bytes, fmt: str, label: str, max_triangles: int) -> trimesh.Tri
     if not isinstance(loaded, trimesh.Trimesh):
         raise ObjectError(f"{label}: the {fmt.upper()} file holds no triangle mesh")
     return loaded
+
+
+def _check_glb(data: bytes, label: str, max_triangles: int) -> None:
+    """Refuse a GLB whose header declares more than the limits, before trimesh expands its scene."""
+    try:
+        found = census(data)
+    except GlbHeaderError as exc:
+        raise ObjectError(f"{label}: unreadable GLB file: {exc}") from None
+    limits = (("triangles", found.triangles, max_triangles), ("vertices", found.vertices, 3 * max_triangles),
+              ("nodes", found.nodes, MAX_GLB_NODES), ("bytes decoded", found.decoded_bytes, MAX_GLB_DECODED_BYTES),
+              ("bytes of buffers (the file's size)", found.buffer_bytes, len(data)))
+    over = [f"{count} {what} is more than the limit of {limit}" for what, count, limit in limits if count > limit]
+    if over:
+        raise ObjectError(f"{label}: {'; '.join(over)} (counted from the GLB's header before loading: it declares "
+                          f"{found.describe()}); simplify the mesh or flatten its instancing")
 
 
 def _repair(mesh: trimesh.Trimesh, label: str, fmt: str, messages: list[str]) -> trimesh.Trimesh:
