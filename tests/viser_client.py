@@ -173,5 +173,6 @@ class HeadlessClient:
         return out
 
     def close(self) -> None:
-        asyncio.run_coroutine_threadsafe(self.ws.close(), self._loop)
+        if self._thread.is_alive():  # else the server closed the connection and the loop has ended
+            asyncio.run_coroutine_threadsafe(self.ws.close(), self._loop)
         self._thread.join(5)

@@ -24,6 +24,7 @@ from studio.server.player import Player
 from studio.server.plots import TrajectoryPlots
 from studio.server.replay import replay_html
 from studio.server.scene import StudioView
+from studio.server.upload import UploadGuard
 from studio.server.worker import SessionWorker
 from studio.session import (
     MAX_UPLOAD_BYTES,
@@ -44,6 +45,8 @@ SETTLE_S = 0.3
 
 NoteColor = Literal["blue", "green", "red", "yellow", "gray"]
 NO_OBJECT = "(no object)"
+#: A design file is a few KB of TOML or JSON.
+MAX_DESIGN_FILE_BYTES = 1024 * 1024
 HELP_FILE = Path(__file__).resolve().parents[2] / "static" / "help.md"
 
 
@@ -100,6 +103,8 @@ class StudioTab:
         self._cancel = threading.Event()
         self._grasp_mode = False
         self.view = StudioView(client.scene)
+        self.uploads = UploadGuard(client, lambda name, why: self.notify("Upload refused", f"{name}: {why}",
+                                                                         color="red"))
         self._build_gui()
         for notice in self.session.notices:
             self.notify("Design not restored", notice, color="yellow")
@@ -180,6 +185,7 @@ class StudioTab:
                 "Upload object mesh", icon=viser.Icon.UPLOAD, mime_type=".stl,.obj,.ply,.glb",
                 hint=f"STL, OBJ, PLY or GLB up to {self.config.max_upload_bytes // (1024 * 1024)} MB")
             self.object_upload.on_upload(self._on_object_upload)
+            self.uploads.limit(self.object_upload, self.config.max_upload_bytes)
             self.approach: Any = gui.add_dropdown("Approach", ("top", "side"), initial_value=self.session.approach,
                                                   hint="top: pointing down (tall objects lie on their side); "
                                                   "side: horizontal, the object standing")
@@ -222,7 +228,8 @@ class StudioTab:
             load = gui.add_button("Load design", icon=viser.Icon.FOLDER_OPEN)
             load.on_click(lambda _e: self._submit("load", self._load_named))
             up = gui.add_upload_button("Open design file", icon=viser.Icon.UPLOAD, mime_type=".toml,.json")
-            up.on_upload(lambda _e: self._submit("open", lambda: self._open_design_file(up.value)))
+            up.on_upload(self._on_design_upload)
+            self.uploads.limit(up, MAX_DESIGN_FILE_BYTES)
 
     # ------------------------------------------------------------ events (viser threads)
 
@@ -336,7 +343,7 @@ class StudioTab:
         self._grasp_mode = False
 
     def _on_object_upload(self, event: Any) -> None:
-        upload = event.target.value
+        upload = UploadGuard.release(event.target)
         if len(upload.content) > self.config.max_upload_bytes:
             self.notify("Upload refused", f"{upload.name}: {len(upload.content) / 1e6:.1f} MB is over the "
                         f"{self.config.max_upload_bytes / 1e6:.0f} MB limit", color="red")
@@ -500,8 +507,12 @@ class StudioTab:
         self._after_design_change(self.session.load_named(name), "Load")
         self.notify("Design loaded", f"loaded {name!r}", color="green")
 
+    def _on_design_upload(self, event: Any) -> None:
+        upload = UploadGuard.release(event.target)
+        self._submit("open", lambda: self._open_design_file(upload))
+
     def _open_design_file(self, upload: viser.UploadedFile) -> None:
-        if len(upload.content) > 1024 * 1024:
+        if len(upload.content) > MAX_DESIGN_FILE_BYTES:
             raise StudioError(f"{upload.name}: a design file over 1 MB is not a design file")
         fmt = "json" if Path(upload.name).suffix.lower() == ".json" else "toml"
         change = self.session.load_design_text(upload.content.decode("utf-8", errors="replace"), fmt)
