@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from pathlib import Path
@@ -11,7 +12,9 @@ import viser
 from studio.design import GripperDesign
 from studio.server import LIGHTING
 from studio.server.access import AccessPolicy, start_viser
+from studio.server.outbox import STUCK_S, disconnect
 from studio.server.tab import SETTLE_S, StudioTab, TabConfig
+from studio.server.worker import FairGate
 from studio.session import DesignStore
 
 
@@ -30,6 +33,9 @@ class StudioApp:
         token: the secret every page and websocket must show (see studio.server.access): True
             generates one (default), False serves without one (only allowed on a loopback host).
         allowed_hosts: host names the studio may be reached by besides IP addresses and localhost.
+        slots: interactive jobs (edits and their rebuilds) of all tabs that run at once; the tabs take
+            turns, least recently served first (studio.server.worker.FairGate). Default: the cores, at most 2.
+        stuck_s: a client that takes none of its queued messages for this long is disconnected.
         lighting: "full" (viser's environment map and shadow-casting lights) or "simple" (default
             lights without shadows and a sky/ground hemisphere light, no environment map), for
             browsers without a GPU: in software WebGL (SwiftShader, 1280 x 800) the environment map
@@ -39,14 +45,16 @@ class StudioApp:
     def __init__(self, *, host: str = "127.0.0.1", port: int = 8080, designs_dir: str | Path | None = None,
                  design: GripperDesign | None = None, settle_s: float = SETTLE_S,
                  verbose: bool = False, lighting: str = "full", token: str | bool = True,
-                 allowed_hosts: tuple[str, ...] = ()) -> None:
+                 allowed_hosts: tuple[str, ...] = (), slots: int | None = None,
+                 stuck_s: float = STUCK_S) -> None:
         if lighting not in LIGHTING:
             raise ValueError(f"lighting = {lighting!r}: allowed are {', '.join(LIGHTING)}")
         self.access = AccessPolicy.for_bind(host, token, allowed_hosts)
         self.store = DesignStore(designs_dir)
         if design is not None:
             self.store.autosave(design)
-        self.config = TabConfig(store=self.store, settle_s=settle_s)
+        self.config = TabConfig(store=self.store, settle_s=settle_s, stuck_s=stuck_s,
+                                gate=FairGate(slots or min(2, os.cpu_count() or 1)))
         self.server = start_viser(self.access, host=host, port=port, label="Gripper Studio", verbose=verbose)
         self.server.gui.configure_theme(show_share_button=False, control_width="large", dark_mode=False,
                                         brand_color=(235, 140, 60))
@@ -65,6 +73,8 @@ class StudioApp:
         self._tabs_lock = threading.Lock()
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
+        self._stopped = threading.Event()
+        threading.Thread(target=self._watch_outboxes, name="studio-outbox-watchdog", daemon=True).start()
 
     @property
     def host(self) -> str:
@@ -99,6 +109,17 @@ class StudioApp:
         if tab is not None:
             tab.close()
 
+    def _watch_outboxes(self) -> None:
+        """Disconnect a client that has not taken its queued messages for `stuck_s` (it does not read)."""
+        period = min(1.0, self.config.stuck_s / 4)
+        while not self._stopped.wait(period):
+            with self._tabs_lock:
+                tabs = list(self.tabs.values())
+            for tab in tabs:
+                if tab.outbox.stuck_s() > self.config.stuck_s:
+                    disconnect(self.server, tab.client.client_id,
+                               f"took none of its {tab.outbox.pending()} queued messages for {self.config.stuck_s:g} s")
+
     def wait_for_tabs(self, count: int = 1, timeout: float = 30.0) -> list[StudioTab]:
         """Block until `count` tabs are connected and built (tests and the benchmark)."""
         t0 = time.monotonic()
@@ -111,6 +132,7 @@ class StudioApp:
         raise TimeoutError(f"{count} tab(s) did not connect within {timeout} s")
 
     def stop(self) -> None:
+        self._stopped.set()
         with self._tabs_lock:
             tabs, self.tabs = list(self.tabs.values()), {}
         for tab in tabs:

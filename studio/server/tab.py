@@ -19,13 +19,14 @@ import numpy as np
 import viser
 
 from studio.errors import DesignError, JobCancelledError, StudioError
+from studio.server.outbox import STUCK_S, Outbox
 from studio.server.panels import build_design_panels, sync_panels
 from studio.server.player import Player
 from studio.server.plots import TrajectoryPlots
 from studio.server.replay import replay_html
 from studio.server.scene import StudioView
 from studio.server.upload import UploadGuard
-from studio.server.worker import SessionWorker
+from studio.server.worker import FairGate, SessionWorker
 from studio.session import (
     MAX_UPLOAD_BYTES,
     TRIALS,
@@ -65,6 +66,14 @@ class TabConfig:
     store: DesignStore
     settle_s: float = SETTLE_S
     max_upload_bytes: int = MAX_UPLOAD_BYTES
+    #: the turns of all tabs' interactive jobs (None: every tab's worker runs whenever it likes)
+    gate: FairGate | None = None
+    #: a client whose queued messages are not taken for this long is disconnected (studio.server.outbox)
+    stuck_s: float = STUCK_S
+
+
+#: The short jobs that take turns in the FairGate (edits, previews and the rebuilds after them).
+INTERACTIVE_JOBS = ("edit", "settle", "preview", "rebuild", "readout", "history", "object", "grasp")
 
 
 @dataclass
@@ -94,11 +103,12 @@ class StudioTab:
         self.config = config
         self.stats = TabStats()
         self.session = Session(store=config.store, autosave=False)
-        self.worker = SessionWorker(f"studio-tab-{client.client_id}", self._on_job_error)
+        self.outbox = Outbox(client)
+        self.worker = SessionWorker(f"studio-tab-{client.client_id}", self._on_job_error, config.gate,
+                                    INTERACTIVE_JOBS, pace=lambda: self.outbox.wait_sent(config.stuck_s))
         self._lock = threading.Lock()
         self._pending: dict[str, Any] = {}
         self._pending_since: float | None = None
-        self._settle_timer: threading.Timer | None = None
         self._closed = False
         self._cancel = threading.Event()
         self._grasp_mode = False
@@ -242,20 +252,12 @@ class StudioTab:
             self._pending[name] = handle.value
             if self._pending_since is None:
                 self._pending_since = time.perf_counter()
-        self.worker.discard("settle")
         self._submit("edit", self._apply_pending)
         self._arm_settle()
 
     def _arm_settle(self) -> None:
-        with self._lock:
-            if self._settle_timer is not None:
-                self._settle_timer.cancel()
-            if self._closed:
-                return
-            t = threading.Timer(self.config.settle_s, lambda: self._submit("settle", self._settle))
-            t.daemon = True
-            self._settle_timer = t
-            t.start()
+        if not self._closed:
+            self.worker.submit_after("settle", self._settle, self.config.settle_s)
 
     # ------------------------------------------------------------ jobs (worker thread)
 
@@ -553,8 +555,6 @@ class StudioTab:
         """Stop the worker, the player and timers (the tab's client handle is already gone)."""
         with self._lock:
             self._closed = True
-            if self._settle_timer is not None:
-                self._settle_timer.cancel()
         self._cancel.set()
         self.player.close()
         self.worker.close()
