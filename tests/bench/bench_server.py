@@ -92,7 +92,7 @@ def main() -> None:
             if args.others:
                 spawn = multiprocessing.get_context("spawn")  # no fork of a process running viser's threads
                 ready = spawn.Semaphore(0)
-                seconds = args.events * args.interval * 1.5 + 30.0
+                seconds = 3600.0  # until terminated below
                 others = spawn.Process(target=_hammer, args=(app.port, app.token, args.others, args.hz,
                                                                         seconds, ready), daemon=True)
                 others.start()
