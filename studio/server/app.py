@@ -26,14 +26,14 @@ class StudioApp:
         port: TCP port; 0 picks a free one. viser moves to the next free port if it is taken,
             so read `port` afterwards.
         designs_dir: where designs autosave and are saved by name (None: the user's data folder).
-        design: a design every new tab starts from (written as the autosave, so it is also what a
-            reload brings back); None restores the last autosave.
+        design: the design a tab seen for the first time starts from (the autosaves are left as they
+            are, and a reloaded tab gets its own last design back); None: the most recent autosave.
         settle_s: quiet time after a slider's last value before the print-resolution rebuild.
         verbose: viser's connection log.
         token: the secret every page and websocket must show (see studio.server.access): True
             generates one (default), False serves without one (only allowed on a loopback host).
         allowed_hosts: host names the studio may be reached by besides IP addresses and localhost.
-        slots: interactive jobs (edits and their rebuilds) of all tabs that run at once; the tabs take
+        parallel_jobs: interactive jobs (edits and their rebuilds) of all tabs that run at once; the tabs take
             turns, least recently served first (studio.server.worker.FairGate). Default: the cores, at most 2.
         stuck_s: a client that takes none of its queued messages for this long is disconnected.
         lighting: "full" (viser's environment map and shadow-casting lights) or "simple" (default
@@ -45,16 +45,15 @@ class StudioApp:
     def __init__(self, *, host: str = "127.0.0.1", port: int = 8080, designs_dir: str | Path | None = None,
                  design: GripperDesign | None = None, settle_s: float = SETTLE_S,
                  verbose: bool = False, lighting: str = "full", token: str | bool = True,
-                 allowed_hosts: tuple[str, ...] = (), slots: int | None = None,
+                 allowed_hosts: tuple[str, ...] = (), parallel_jobs: int | None = None,
                  stuck_s: float = STUCK_S) -> None:
         if lighting not in LIGHTING:
             raise ValueError(f"lighting = {lighting!r}: allowed are {', '.join(LIGHTING)}")
         self.access = AccessPolicy.for_bind(host, token, allowed_hosts)
         self.store = DesignStore(designs_dir)
-        if design is not None:
-            self.store.autosave(design)
-        self.config = TabConfig(store=self.store, settle_s=settle_s, stuck_s=stuck_s,
-                                gate=FairGate(slots or min(2, os.cpu_count() or 1)))
+        self.config = TabConfig(store=self.store, settle_s=settle_s, initial_design=design,
+                                slots_in_use=self._slots_in_use, stuck_s=stuck_s,
+                                gate=FairGate(parallel_jobs or min(2, os.cpu_count() or 1)))
         self.server = start_viser(self.access, host=host, port=port, label="Gripper Studio", verbose=verbose)
         self.server.gui.configure_theme(show_share_button=False, control_width="large", dark_mode=False,
                                         brand_color=(235, 140, 60))
@@ -97,6 +96,10 @@ class StudioApp:
             shown = f"[{shown}]"
         query = f"?token={self.token}" if self.token else ""
         return f"http://{shown}:{self.port}/{query}"
+
+    def _slots_in_use(self) -> set[str]:
+        with self._tabs_lock:
+            return {t.session.slot for t in self.tabs.values() if t.session.slot is not None}
 
     def _connect(self, client: viser.ClientHandle) -> None:
         tab = StudioTab(self.server, client, self.config)

@@ -12,13 +12,16 @@ import time
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 import viser
 
+from studio.design import GripperDesign
 from studio.errors import DesignError, JobCancelledError, StudioError
+from studio.server.identity import new_tab_id, read_tab_id
 from studio.server.outbox import STUCK_S, Outbox
 from studio.server.panels import build_design_panels, sync_panels
 from studio.server.player import Player
@@ -48,14 +51,11 @@ NoteColor = Literal["blue", "green", "red", "yellow", "gray"]
 NO_OBJECT = "(no object)"
 #: A design file is a few KB of TOML or JSON.
 MAX_DESIGN_FILE_BYTES = 1024 * 1024
-HELP_FILE = Path(__file__).resolve().parents[2] / "static" / "help.md"
 
 
 def help_text() -> str:
-    """The Help tab's Markdown (static/help.md in the source tree)."""
-    if HELP_FILE.exists():
-        return HELP_FILE.read_text(encoding="utf-8")
-    return "The help text (static/help.md) is not installed; see the project's README."
+    """The Help tab's Markdown (studio/server/help.md, installed with the package)."""
+    return resources.files("studio.server").joinpath("help.md").read_text(encoding="utf-8")
 PLOT_TITLES = ("Joint angles [deg]", "Tendon force [N]", "Contact force [N]", "Hall sensors [deg]")
 
 
@@ -66,10 +66,23 @@ class TabConfig:
     store: DesignStore
     settle_s: float = SETTLE_S
     max_upload_bytes: int = MAX_UPLOAD_BYTES
+    #: The design a tab seen for the first time starts from; None: the most recent autosave of any tab.
+    initial_design: GripperDesign | None = None
+    #: The autosave slots of the tabs connected now (a new tab must not take one of them).
+    slots_in_use: Callable[[], set[str]] = field(default=set)
     #: the turns of all tabs' interactive jobs (None: every tab's worker runs whenever it likes)
     gate: FairGate | None = None
     #: a client whose queued messages are not taken for this long is disconnected (studio.server.outbox)
     stuck_s: float = STUCK_S
+
+    def start_design(self) -> tuple[GripperDesign, str | None]:
+        """The design a new tab starts from, and a notice when the autosave could not be read."""
+        if self.initial_design is not None:
+            return self.initial_design, None
+        try:
+            return self.store.load_latest_autosave() or GripperDesign(), None
+        except StudioError as exc:
+            return GripperDesign(), f"the autosaved design could not be restored: {exc}"
 
 
 #: The short jobs that take turns in the FairGate (edits, previews and the rebuilds after them).
@@ -84,6 +97,10 @@ class TabStats:
     print_rebuilds: int = 0
     edits_applied: int = 0
     edits_refused: int = 0
+    #: Settles done (print rebuild, readout, autosave): what a test waits for instead of sleeping.
+    settles: int = 0
+    #: The design as of the last settle.
+    settled_design: GripperDesign | None = None
     #: (event received, mesh update queued) perf_counter pairs of the last edits.
     latencies: list[tuple[float, float]] = field(default_factory=list)
 
@@ -102,7 +119,10 @@ class StudioTab:
         self.client = client
         self.config = config
         self.stats = TabStats()
-        self.session = Session(store=config.store, autosave=False)
+        start, notice = config.start_design()
+        self.session = Session(start, store=config.store, autosave=False, slot=new_tab_id())
+        if notice:
+            self.session.notices.append(notice)
         self.outbox = Outbox(client)
         self.worker = SessionWorker(f"studio-tab-{client.client_id}", self._on_job_error, config.gate,
                                     INTERACTIVE_JOBS, pace=lambda: self.outbox.wait_sent(config.stuck_s))
@@ -116,8 +136,7 @@ class StudioTab:
         self.uploads = UploadGuard(client, lambda name, why: self.notify("Upload refused", f"{name}: {why}",
                                                                          color="red"))
         self._build_gui()
-        for notice in self.session.notices:
-            self.notify("Design not restored", notice, color="yellow")
+        self.worker.submit("identify", self._identify)
         self.worker.submit("rebuild", lambda: self._rebuild("print"))
         self.worker.submit("readout", self._update_readout)
 
@@ -219,7 +238,7 @@ class StudioTab:
         with gui.add_folder("Download"):
             for label, job in (
                 ("Download STL (zip)", lambda: ("gripper_stl.zip", self.session.export_stl_zip())),
-                ("Download 3MF plate", lambda: ("gripper_plate.3mf", self.session.export_3mf())),
+                ("Download 3MF plate", self.session.export_3mf),
                 ("Download URDF package", lambda: ("gripper_urdf.zip", self.session.export_urdf_zip())),
                 ("Download everything (zip)", lambda: ("gripper_bundle.zip", self.session.export_bundle())),
                 ("Download design (TOML)", lambda: ("gripper_design.toml", self.session.export_design())),
@@ -313,6 +332,8 @@ class StudioTab:
         self._update_readout()
         self.session.autosave_now()
         self._refresh_saved()
+        self.stats.settled_design = self.session.design
+        self.stats.settles += 1
 
     def _show_preview(self) -> None:
         poses = self.session.preview_poses(self.preview.value)
@@ -472,6 +493,16 @@ class StudioTab:
         if replay is None:
             raise StudioError("nothing to replay yet: run a simulation first")
         return "gripper_replay.html", replay_html(replay)
+
+    def _identify(self) -> None:
+        """Take the browser tab's own autosave slot; a tab seen before gets its last design back."""
+        slot, remembered = read_tab_id(self.client, self.config.slots_in_use() - {self.session.slot or ""})
+        change = self.session.attach_slot(slot, restore=remembered)
+        if change is not None:
+            sync_panels(self.fields, self.session.design)
+        for notice in self.session.notices:
+            self.notify("Design not restored", notice, color="yellow")
+        self.session.notices.clear()
 
     def _after_design_change(self, change: Change | None, what: str) -> None:
         if change is None:

@@ -79,10 +79,11 @@ def main() -> None:
     ap.add_argument("--interval", type=float, default=0.05, help="seconds between slider events (a drag)")
     ap.add_argument("--others", type=int, default=0, help="more tabs dragging the slider meanwhile")
     ap.add_argument("--hz", type=float, default=50.0, help="slider events per second of each other tab")
-    ap.add_argument("--slots", type=int, default=None, help="StudioApp(slots=...): interactive jobs at once")
+    ap.add_argument("--parallel-jobs", type=int, default=None,
+                    help="StudioApp(parallel_jobs=...): interactive jobs of all tabs at once")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as designs:
-        app = StudioApp(port=0, designs_dir=designs, slots=args.slots)
+        app = StudioApp(port=0, designs_dir=designs, parallel_jobs=args.parallel_jobs)
         client = HeadlessClient(app.port, token=app.token)
         others = None
         try:
@@ -136,7 +137,7 @@ def main() -> None:
             if not len(server) or not len(rt):
                 raise SystemExit("no mesh update was seen: the studio did not rebuild")
             print(f"slider events: {args.events}, every {args.interval * 1000:.0f} ms, draft resolution; "
-                  f"{args.others} other tab(s) dragging at {args.hz:g} Hz; {app.config.gate.slots} slot(s); "
+                  f"{args.others} other tab(s) dragging at {args.hz:g} Hz; {app.config.gate.slots} parallel job(s); "
                   f"all tabs together rebuilt {rebuild_hz:.1f} times a second")
             print(f"server-side event -> mesh update sent: p50 {np.percentile(server, 50):.1f} ms, "
                   f"p95 {np.percentile(server, 95):.1f} ms, max {server.max():.1f} ms (n={len(server)})")
