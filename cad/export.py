@@ -14,11 +14,13 @@ import trimesh
 
 from cad.bom import bill_of_materials, bom_csv, bom_markdown
 from cad.check import PART_COUNTS, check_parts, format_checks, stl_bytes
+from cad.export_set import ExportError, write_export_set
 from cad.part import PART_NAMES, build_part, build_parts
 from cad.primitive import rot_z, translation
 from cad.urdf import urdf_package_files
-from studio.design import GripperDesign, design_to_text, write_atomic
+from studio.design import GripperDesign, design_to_text
 from studio.errors import GeometryError
+from studio.files import write_atomic
 
 FORMATS: tuple[str, ...] = ("stl", "3mf", "urdf", "zip")
 PLATE_GAP_MM = 6.0
@@ -107,23 +109,30 @@ def export_zip_bytes(design: GripperDesign, resolution: str = "print") -> bytes:
 
 def export_all(design: GripperDesign, out_dir: str | Path, formats: Iterable[str] = FORMATS,
                resolution: str = "print") -> list[WrittenFile]:
-    """Write the chosen formats under `out_dir`. Every file is produced in memory first and then
-    written atomically, so a failed export leaves no half-written file."""
+    """Write the chosen formats under `out_dir` as one set (see `write_export_set`).
+
+    Raises:
+        ExportError: an empty `out_dir` (it would mean the current folder) or a path in the way.
+        OSError: the folder cannot be written (read-only, full disk); the previous set is intact.
+    """
+    if not str(out_dir).strip():
+        raise ExportError("export folder '' is not allowed; give a folder name")
     fmts = check_formats(formats)
-    out = Path(out_dir)
-    pending: list[tuple[Path, bytes, str, str | None]] = []
+    pending: list[tuple[str, bytes, str, str | None]] = []
     if "stl" in fmts:
         for name in PART_NAMES:
-            pending.append((out / "stl" / f"{name}.stl", export_stl_bytes(design, name, resolution), "stl", name))
+            pending.append((f"stl/{name}.stl", export_stl_bytes(design, name, resolution), "stl", name))
     if "3mf" in fmts:
-        pending.append((out / "gripper_plate.3mf", export_3mf_bytes(design, resolution), "3mf", None))
+        pending.append(("gripper_plate.3mf", export_3mf_bytes(design, resolution), "3mf", None))
     if "urdf" in fmts:
         for rel, data in export_urdf_files(design, resolution).items():
             kind = "urdf" if rel.endswith(".urdf") else "urdf-mesh"
-            pending.append((out / "urdf" / rel, data, kind, None))
+            pending.append((f"urdf/{rel}", data, kind, None))
     if "zip" in fmts:
-        pending.append((out / "gripper_bundle.zip", export_zip_bytes(design, resolution), "zip", None))
-    return [WrittenFile(write_atomic(path, data), kind, len(data), part) for path, data, kind, part in pending]
+        pending.append(("gripper_bundle.zip", export_zip_bytes(design, resolution), "zip", None))
+    out = Path(out_dir)
+    write_export_set(out, {rel: data for rel, data, _, _ in pending}, design, fmts, resolution)
+    return [WrittenFile(out / rel, kind, len(data), part) for rel, data, kind, part in pending]
 
 
 def write_stl(design: GripperDesign, part: str, path: str | Path, resolution: str = "print") -> WrittenFile:

@@ -59,9 +59,10 @@ from typing import Any
 
 import numpy as np
 
-from studio.design import FIELD_SPECS, GripperDesign, design_from_mapping, field_spec, load_design, write_atomic
+from studio.design import FIELD_SPECS, GripperDesign, design_from_mapping, field_spec, load_design
 from studio.engine import InProcessRunner, Runner
-from studio.errors import DesignError, StudioError
+from studio.errors import DesignError, StudioError, quote
+from studio.files import FileError, make_temp_dir, quote_path, read_regular_file, remove_stale_temporaries, write_atomic
 
 #: Result-file layout version; a file of another version is recomputed, never misread.
 RESULT_VERSION = 1
@@ -69,6 +70,10 @@ RESULT_VERSION = 1
 OUTPUT_KINDS: tuple[str, ...] = ("derived", "export", "quality", "trials")
 EXPORT_FORMATS: tuple[str, ...] = ("stl", "3mf", "urdf", "zip")
 COMBINE_MODES: tuple[str, ...] = ("grid", "zip")
+
+#: The largest sweep file read, and the most designs a sweep may ask for even with max_designs raised.
+MAX_SWEEP_FILE_BYTES = 4 * 1024 * 1024
+MAX_DESIGNS_LIMIT = 1_000_000
 
 
 class SweepError(StudioError, ValueError):
@@ -160,15 +165,17 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
     """
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise SweepError(f"cannot read sweep file {str(p)!r}: {exc.strerror}") from None
+        text = read_regular_file(p, MAX_SWEEP_FILE_BYTES, "sweep file").decode("utf-8")
+    except FileError as exc:
+        raise SweepError(str(exc)) from None
     except UnicodeDecodeError as exc:
-        raise SweepError(f"sweep file {str(p)!r} is not UTF-8 text: {exc}") from None
+        raise SweepError(f"sweep file {quote_path(p)} is not UTF-8 text: {exc}") from None
     try:
         data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(f"sweep file {str(p)!r} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise SweepError(f"sweep file {quote_path(p)} is nested too deeply; see the sweep format") from None
+    except ValueError as exc:  # TOML syntax, a 5,000-digit integer
+        raise SweepError(f"sweep file {quote_path(p)} is not valid TOML: {quote(str(exc), 200)}") from None
     return parse_sweep(data, source=str(p), base_dir=p.parent)
 
 
@@ -179,16 +186,17 @@ def parse_sweep(data: Mapping[str, Any], *, source: str = "sweep", base_dir: str
     _only_keys(head, ("combine", "base", "max_designs"), source, "sweep.")
     combine = head.get("combine", "grid")
     if combine not in COMBINE_MODES:
-        raise SweepError(f"{source}: sweep.combine={combine!r} is not allowed; allowed: "
+        raise SweepError(f"{source}: sweep.combine={quote(combine)} is not allowed; allowed: "
                          f"{', '.join(COMBINE_MODES)}", "sweep.combine")
     max_designs = head.get("max_designs", 10000)
-    if isinstance(max_designs, bool) or not isinstance(max_designs, int) or max_designs < 1:
-        raise SweepError(f"{source}: sweep.max_designs={max_designs!r} must be a whole number >= 1",
-                         "sweep.max_designs")
+    if (isinstance(max_designs, bool) or not isinstance(max_designs, int)
+            or not 1 <= max_designs <= MAX_DESIGNS_LIMIT):
+        raise SweepError(f"{source}: sweep.max_designs={quote(max_designs)} must be a whole number from 1 to "
+                         f"{MAX_DESIGNS_LIMIT}", "sweep.max_designs")
     base = GripperDesign()
     if "base" in head:
         if not isinstance(head["base"], str):
-            raise SweepError(f"{source}: sweep.base={head['base']!r} must be a design file path", "sweep.base")
+            raise SweepError(f"{source}: sweep.base={quote(head['base'])} must be a design file path", "sweep.base")
         base_path = Path(base_dir) / head["base"]
         try:
             base = load_design(base_path)
@@ -206,7 +214,7 @@ def parse_sweep(data: Mapping[str, Any], *, source: str = "sweep", base_dir: str
         if name in fixed:
             raise SweepError(f"{source}: fields.{name} is also fixed in [set]; keep it in one place",
                              f"fields.{name}")
-        axes.append(_parse_axis(name, spec, source))
+        axes.append(_parse_axis(name, spec, source, max_designs))
     if combine == "zip" and axes:
         lengths = {a.name: len(a.values) for a in axes}
         if len(set(lengths.values())) > 1:
@@ -243,41 +251,60 @@ def _known_field(name: str, source: str, prefix: str) -> None:
         raise SweepError(f"{source}: {prefix}{name}: {exc}", f"{prefix}{name}") from None
 
 
-def _parse_axis(name: str, spec: Any, source: str) -> SweepAxis:
+def _count(n: Any, key: str, source: str, max_designs: int) -> int:
+    """A count of values (num, random): a whole number from 1 to max_designs, checked before allocating."""
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise SweepError(f"{source}: {key}={quote(n)} must be a whole number >= 1", key)
+    if n > max_designs:
+        raise SweepError(f"{source}: {key}={quote(n)} asks for more values than sweep.max_designs={max_designs}; "
+                         "raise it or ask for fewer", key)
+    return n
+
+
+def _finite(value: Any, key: str, source: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise SweepError(f"{source}: {key}={quote(value)} is not a number", key)
+    try:
+        number = float(value)
+    except OverflowError:
+        number = math.inf
+    if not math.isfinite(number):
+        raise SweepError(f"{source}: {key}={quote(value)} is not a finite number", key)
+    return number
+
+
+def _parse_axis(name: str, spec: Any, source: str, max_designs: int) -> SweepAxis:
     key = f"fields.{name}"
     fs = FIELD_SPECS[name]
     if isinstance(spec, list):
         if not spec:
             raise SweepError(f"{source}: {key} is an empty list; give at least one value", key)
+        _count(len(spec), f"{key} (a list of {len(spec)} values)", source, max_designs)
         return SweepAxis(name, tuple(spec), "list")
     if not isinstance(spec, Mapping):
-        raise SweepError(f"{source}: {key}={spec!r} must be a list, a range {{start, stop, num}} or "
+        raise SweepError(f"{source}: {key}={quote(spec)} must be a list, a range {{start, stop, num}} or "
                          f"random samples {{random, seed}}", key)
     if "random" in spec:
         _only_keys(spec, ("random", "seed", "lo", "hi"), source, f"{key}.")
-        n = spec["random"]
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise SweepError(f"{source}: {key}.random={n!r} must be the number of samples, >= 1", f"{key}.random")
+        n = _count(spec["random"], f"{key}.random", source, max_designs)
         seed = spec.get("seed", 0)
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise SweepError(f"{source}: {key}.seed={seed!r} must be a whole number >= 0", f"{key}.seed")
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+            raise SweepError(f"{source}: {key}.seed={quote(seed)} must be a whole number from 0 to 2**63 - 1",
+                             f"{key}.seed")
         return SweepAxis(name, _random_values(name, n, seed, spec, source), "random")
     if {"start", "stop", "num"} <= set(spec):
         _only_keys(spec, ("start", "stop", "num"), source, f"{key}.")
         if fs.kind == "choice":
             raise SweepError(f"{source}: {key} is a choice field; give a list of: {', '.join(fs.choices)}", key)
-        start, stop, num = spec["start"], spec["stop"], spec["num"]
-        for part, value in (("start", start), ("stop", stop)):
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise SweepError(f"{source}: {key}.{part}={value!r} is not a number", f"{key}.{part}")
-        if isinstance(num, bool) or not isinstance(num, int) or num < 1:
-            raise SweepError(f"{source}: {key}.num={num!r} must be a whole number >= 1", f"{key}.num")
-        values = np.linspace(float(start), float(stop), num)
+        start = _finite(spec["start"], f"{key}.start", source)
+        stop = _finite(spec["stop"], f"{key}.stop", source)
+        num = _count(spec["num"], f"{key}.num", source, max_designs)  # before linspace allocates
+        values = np.linspace(start, stop, num)
         if fs.kind == "int":
             return SweepAxis(name, tuple(int(round(v)) for v in values), "range")
         return SweepAxis(name, tuple(round(float(v), 10) for v in values), "range")
     missing = sorted({"start", "stop", "num"} - set(spec))
-    raise SweepError(f"{source}: {key}={dict(spec)!r} is neither a range (missing {', '.join(missing)}) nor "
+    raise SweepError(f"{source}: {key}={quote(dict(spec))} is neither a range (missing {', '.join(missing)}) nor "
                      f"random samples (needs 'random')", key)
 
 
@@ -291,15 +318,17 @@ def _random_values(name: str, n: int, seed: int, spec: Mapping[str, Any], source
             raise SweepError(f"{source}: {key} is a choice field; lo/hi do not apply", key)
         return tuple(str(fs.choices[int(i)]) for i in rng.integers(0, len(fs.choices), n))
     assert fs.lo is not None and fs.hi is not None
-    lo, hi = spec.get("lo", fs.lo), spec.get("hi", fs.hi)
-    for part, value in (("lo", lo), ("hi", hi)):
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise SweepError(f"{source}: {key}.{part}={value!r} is not a number", f"{key}.{part}")
+    lo = _finite(spec.get("lo", fs.lo), f"{key}.lo", source)
+    hi = _finite(spec.get("hi", fs.hi), f"{key}.hi", source)
     if lo > hi:
-        raise SweepError(f"{source}: {key}.lo={lo!r} is above {key}.hi={hi!r}", f"{key}.lo")
+        raise SweepError(f"{source}: {key}.lo={quote(lo)} is above {key}.hi={quote(hi)}", f"{key}.lo")
     if fs.kind == "int":
-        return tuple(int(v) for v in rng.integers(int(math.ceil(lo)), int(math.floor(hi)) + 1, n))
-    raw = rng.uniform(float(lo), float(hi), n)
+        low, high = math.ceil(lo), math.floor(hi)
+        if low > high or high - low >= 2**62:
+            raise SweepError(f"{source}: {key}.lo={quote(lo)} to hi={quote(hi)} holds no usable whole "
+                             f"numbers; allowed: {fs.lo:g} to {fs.hi:g}", f"{key}.lo")
+        return tuple(int(v) for v in rng.integers(low, high + 1, n))
+    raw = rng.uniform(lo, hi, n)
     step = fs.step or 0.0
     if step > 0:
         raw = np.clip(np.round(raw / step) * step, lo, hi)
@@ -313,18 +342,18 @@ def _parse_outputs(data: Mapping[str, Any], source: str) -> SweepOutputs:
                          f"{', '.join(OUTPUT_KINDS)}", "outputs")
     derived = data.get("derived", False)
     if not isinstance(derived, bool):
-        raise SweepError(f"{source}: outputs.derived={derived!r} must be true or false", "outputs.derived")
+        raise SweepError(f"{source}: outputs.derived={quote(derived)} must be true or false", "outputs.derived")
 
     export = None
     if "export" in data:
         spec = _output_table(data["export"], "export", ("formats", "resolution"), source)
         formats = spec.get("formats", ["stl", "urdf"])
         if not isinstance(formats, list) or not formats or any(f not in EXPORT_FORMATS for f in formats):
-            raise SweepError(f"{source}: outputs.export.formats={formats!r}; allowed: a list of "
+            raise SweepError(f"{source}: outputs.export.formats={quote(formats)}; allowed: a list of "
                              f"{', '.join(EXPORT_FORMATS)}", "outputs.export.formats")
         resolution = spec.get("resolution", "draft")
         if not isinstance(resolution, str):
-            raise SweepError(f"{source}: outputs.export.resolution={resolution!r} must be a name such as "
+            raise SweepError(f"{source}: outputs.export.resolution={quote(resolution)} must be a name such as "
                              f"'draft' or 'print'", "outputs.export.resolution")
         export = {"formats": list(formats), "resolution": resolution}
 
@@ -345,7 +374,7 @@ def _parse_outputs(data: Mapping[str, Any], source: str) -> SweepOutputs:
                              "to simulate)", "outputs.trials.objects")
         trial = spec.get("trial", "close")
         if not isinstance(trial, str):
-            raise SweepError(f"{source}: outputs.trials.trial={trial!r} must be a trial name",
+            raise SweepError(f"{source}: outputs.trials.trial={quote(trial)} must be a trial name",
                              "outputs.trials.trial")
         trials = {
             "objects": _object_list(spec["objects"], "outputs.trials.objects", source),
@@ -359,7 +388,7 @@ def _output_table(value: Any, name: str, keys: Sequence[str], source: str) -> Ma
     if value is True:
         return {}
     if not isinstance(value, Mapping):
-        raise SweepError(f"{source}: outputs.{name}={value!r} must be true or a table of "
+        raise SweepError(f"{source}: outputs.{name}={quote(value)} must be true or a table of "
                          f"{', '.join(keys)}", f"outputs.{name}")
     _only_keys(value, keys, source, f"outputs.{name}.")
     return value
@@ -367,13 +396,13 @@ def _output_table(value: Any, name: str, keys: Sequence[str], source: str) -> Ma
 
 def _object_list(value: Any, key: str, source: str) -> list[str]:
     if not isinstance(value, list) or not value or not all(isinstance(v, str) for v in value):
-        raise SweepError(f"{source}: {key}={value!r} must be a list of object names (or ['all'])", key)
+        raise SweepError(f"{source}: {key}={quote(value)} must be a list of object names (or ['all'])", key)
     return list(value)
 
 
 def _whole(value: Any, key: str, source: str, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise SweepError(f"{source}: {key}={value!r} must be a whole number >= {minimum}", key)
+        raise SweepError(f"{source}: {key}={quote(value)} must be a whole number >= {minimum}", key)
     return value
 
 
@@ -542,6 +571,8 @@ def run_sweep(
     out = Path(out_dir)
     designs_dir = out / "designs"
     designs_dir.mkdir(parents=True, exist_ok=True)
+    for folder in (out, designs_dir):  # what killed runs left: staging folders, temporaries
+        remove_stale_temporaries(folder)
     outputs = sweep.outputs.to_dict()
     key = sweep.outputs.key
     points = sweep.points()
@@ -632,7 +663,7 @@ def _write_files(designs_dir: Path, did: str, files: Mapping[str, bytes]) -> Non
     if not files:
         return
     final = designs_dir / did
-    staging = Path(tempfile.mkdtemp(prefix=f".{did}.", suffix=".partial", dir=designs_dir))
+    staging = make_temp_dir(final)
     try:
         for name, data in files.items():
             target = staging / name

@@ -14,7 +14,8 @@ from collections.abc import Sequence
 from typing import Any, NoReturn
 
 from studio.design import FIELD_SPECS, GripperDesign, apply_overrides, load_design
-from studio.errors import StudioError
+from studio.errors import StudioError, quote
+from studio.files import describe_os_error
 
 #: Subcommand modules under studio/commands, in the order `studio --help` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
@@ -92,13 +93,39 @@ def main(argv: Sequence[str] | None = None) -> int:
     except StudioError as exc:
         print(f"error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
+    except OSError as exc:  # an unwritable path, a full disk, a port in use: the system's reason
+        print(f"error: {_one_line(describe_os_error(exc))}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
 
 
+#: The longest error line printed; messages quote values shortly, this bounds the rest.
+MAX_ERROR_CHARS = 4000
+
+
 def _one_line(text: str) -> str:
-    return " ".join(text.split())
+    line = " ".join(text.split())
+    return line if len(line) <= MAX_ERROR_CHARS else line[:MAX_ERROR_CHARS] + " …"
+
+
+def output_path(text: str) -> str:
+    """argparse type of every --out option: a path that is not empty (which would mean the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path is not allowed; give a file or folder name")
+    return text
+
+
+def seed_value(text: str) -> int:
+    """argparse type of every --seed option: a whole number from 0 to 2**32 - 1 (what numpy takes)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{quote(text)} is not a whole number; allowed: 0 to {2**32 - 1}") from None
+    if not 0 <= value < 2**32:
+        raise argparse.ArgumentTypeError(f"{quote(value)} is out of range; allowed: 0 to {2**32 - 1}")
+    return value
 
 
 def field_help_lines() -> list[str]:

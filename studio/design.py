@@ -13,7 +13,6 @@ import difflib
 import json
 import math
 import os
-import tempfile
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -22,7 +21,8 @@ from typing import Any
 
 import tomli_w
 
-from studio.errors import DesignError
+from studio.errors import DesignError, quote
+from studio.files import FileError, read_regular_file, write_atomic
 
 SCHEMA_VERSION = 1
 
@@ -50,30 +50,31 @@ class FieldSpec:
     optimisable: bool = False
 
     def check(self, value: Any) -> Any:
-        """Return the value coerced to the field's type, or raise DesignError naming the field."""
+        """Return the value coerced to the field's type, or raise DesignError naming the field.
+
+        Any value is answered with a DesignError, never another exception: inf, NaN, 1e400, a
+        400-digit integer, a string, a list nested 1,000 deep. The message quotes at most a few
+        dozen characters of the value.
+        """
         if self.kind == "choice":
             if not isinstance(value, str) or value not in self.choices:
                 raise DesignError(
-                    f"{self.name}={value!r} is not allowed; choose one of: {', '.join(self.choices)}",
+                    f"{self.name}={quote(value)} is not allowed; choose one of: {', '.join(self.choices)}",
                     self.name,
                 )
             return value
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise DesignError(
-                f"{self.name}={value!r} is not a number; allowed: {self.lo:g} to {self.hi:g}", self.name
-            )
-        if self.kind == "int":
-            if float(value) != int(value):
-                raise DesignError(f"{self.name}={value!r} must be a whole number", self.name)
-            value = int(value)
-        else:
-            value = float(value)
         assert self.lo is not None and self.hi is not None
-        if not math.isfinite(value) or value < self.lo or value > self.hi:
-            raise DesignError(
-                f"{self.name}={value!r} is out of range; allowed: {self.lo:g} to {self.hi:g}", self.name
-            )
-        return value
+        allowed = f"allowed: {self.lo:g} to {self.hi:g}"
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise DesignError(f"{self.name}={quote(value)} is not a number; {allowed}", self.name)
+        # Compare exact values before any conversion: float(10**400) and int(inf) both raise.
+        if (isinstance(value, float) and not math.isfinite(value)) or not self.lo <= value <= self.hi:
+            raise DesignError(f"{self.name}={quote(value)} is out of range; {allowed}", self.name)
+        if self.kind == "int":
+            if value != int(value):
+                raise DesignError(f"{self.name}={quote(value)} must be a whole number; {allowed}", self.name)
+            return int(value)
+        return float(value)
 
     def parse(self, text: str) -> Any:
         """Parse a CLI/TOML string for this field (used by `--set field=value`)."""
@@ -83,7 +84,7 @@ class FieldSpec:
             number = float(text)
         except ValueError:
             raise DesignError(
-                f"{self.name}={text!r} is not a number; allowed: {self.lo:g} to {self.hi:g}", self.name
+                f"{self.name}={quote(text)} is not a number; allowed: {self.lo:g} to {self.hi:g}", self.name
             ) from None
         return self.check(number)
 
@@ -291,10 +292,10 @@ def field_spec(name: str) -> FieldSpec:
     try:
         return FIELD_SPECS[name]
     except KeyError:
-        close = difflib.get_close_matches(name, FIELD_SPECS, n=3)
+        close = difflib.get_close_matches(name, FIELD_SPECS, n=3) if isinstance(name, str) and len(name) < 80 else []
         hint = f" Did you mean {', '.join(close)}?" if close else ""
         raise DesignError(
-            f"unknown design field {name!r}.{hint} Fields: {', '.join(FIELD_SPECS)}", name
+            f"unknown design field {quote(name)}.{hint} Fields: {', '.join(FIELD_SPECS)}", str(name)[:80]
         ) from None
 
 
@@ -372,13 +373,19 @@ def _check_cross_field_rules(d: GripperDesign) -> None:
 # ---------------------------------------------------------------- files
 
 
+#: The largest design file read (a design is about 2 KB; anything near this is not a design).
+MAX_DESIGN_FILE_BYTES = 1024 * 1024
+
+DESIGN_FORMATS: tuple[str, ...] = ("toml", "json")
+
+
 def design_from_mapping(data: Mapping[str, Any], *, source: str = "design") -> GripperDesign:
     """Build a design from a flat mapping (file contents); unknown keys and bad versions are errors."""
     data = dict(data)
     version = data.pop("schema_version", SCHEMA_VERSION)
-    if version != SCHEMA_VERSION:
+    if isinstance(version, bool) or version != SCHEMA_VERSION:
         raise DesignError(
-            f"{source}: schema_version={version!r} is not supported; allowed: {SCHEMA_VERSION}",
+            f"{source}: schema_version={quote(version)} is not supported; allowed: {SCHEMA_VERSION}",
             "schema_version",
         )
     for key in data:
@@ -389,25 +396,46 @@ def design_from_mapping(data: Mapping[str, Any], *, source: str = "design") -> G
     return GripperDesign(**data)
 
 
-def load_design(path: str | os.PathLike[str]) -> GripperDesign:
-    """Load a design from a .toml or .json file."""
-    p = Path(path)
+def design_from_text(raw: bytes | str, fmt: str, *, source: str = "design file") -> GripperDesign:
+    """Parse design file contents (TOML or JSON) into a validated design.
+
+    The one reader behind `load_design` and the studio's "Open design file": whatever the bytes,
+    the answer is a design or a DesignError (bad encoding, syntax, nesting, size, values).
+    """
+    if fmt not in DESIGN_FORMATS:
+        raise DesignError(f"{source}: unknown format {quote(fmt)}; allowed: .toml, .json")
+    if len(raw) > MAX_DESIGN_FILE_BYTES:
+        raise DesignError(f"{source} is over {MAX_DESIGN_FILE_BYTES} bytes; a design file is a few KB")
     try:
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise DesignError(f"cannot read design file {str(p)!r}: {exc.strerror}") from None
-    try:
-        if p.suffix.lower() == ".json":
-            data = json.loads(raw.decode("utf-8"))
-        elif p.suffix.lower() == ".toml":
-            data = tomllib.loads(raw.decode("utf-8"))
-        else:
-            raise DesignError(f"design file {str(p)!r}: unknown format {p.suffix!r}; allowed: .toml, .json")
-    except (json.JSONDecodeError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise DesignError(f"design file {str(p)!r} is not valid {p.suffix[1:].upper()}: {exc}") from None
+        text = raw.decode("utf-8") if isinstance(raw, bytes) else raw
+        data = json.loads(text) if fmt == "json" else tomllib.loads(text)
+    except RecursionError:
+        raise DesignError(f"{source} is nested too deeply to be a design; a design is one flat table") from None
+    except (ValueError, UnicodeError) as exc:  # JSON/TOML syntax, bad UTF-8, a 5,000-digit integer
+        reason = " ".join(str(exc).split())[:200]
+        raise DesignError(f"{source} is not valid {fmt.upper()}: {reason}") from None
     if not isinstance(data, dict):
-        raise DesignError(f"design file {str(p)!r} must hold a table of fields, not {type(data).__name__}")
-    return design_from_mapping(data, source=str(p))
+        raise DesignError(f"{source} must hold a table of fields, not {type(data).__name__}")
+    return design_from_mapping(data, source=source)
+
+
+def load_design(path: str | os.PathLike[str]) -> GripperDesign:
+    """Load a design from a .toml or .json file (a regular file of at most 1 MB).
+
+    Raises:
+        DesignError: unreadable, not a regular file (a FIFO is refused without blocking), too
+            large, unknown suffix, bad syntax or bad values; names the file.
+    """
+    p = Path(path)
+    fmt = p.suffix.lower().lstrip(".")
+    name = repr(str(p)) if len(str(p)) <= 120 else quote(str(p), 120)
+    if fmt not in DESIGN_FORMATS:
+        raise DesignError(f"design file {name}: unknown format {quote(p.suffix)}; allowed: .toml, .json")
+    try:
+        raw = read_regular_file(p, MAX_DESIGN_FILE_BYTES, "design file")
+    except FileError as exc:
+        raise DesignError(str(exc)) from None
+    return design_from_text(raw, fmt, source=f"design file {name}")
 
 
 def design_to_text(design: GripperDesign, fmt: str = "toml") -> str:
@@ -417,24 +445,6 @@ def design_to_text(design: GripperDesign, fmt: str = "toml") -> str:
     if fmt == "toml":
         return tomli_w.dumps(data)
     raise DesignError(f"design format {fmt!r} is not supported; allowed: toml, json")
-
-
-def write_atomic(path: str | os.PathLike[str], content: bytes | str) -> Path:
-    """Write a file so that a reader sees either the old or the whole new content, never a part."""
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    data = content.encode("utf-8") if isinstance(content, str) else content
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return p
 
 
 def save_design(design: GripperDesign, path: str | os.PathLike[str]) -> Path:
@@ -449,7 +459,7 @@ def apply_overrides(design: GripperDesign, assignments: Iterable[str]) -> Grippe
     changes: dict[str, Any] = {}
     for item in assignments:
         if "=" not in item:
-            raise DesignError(f"--set {item!r}: expected field=value, e.g. proximal_length_mm=60")
+            raise DesignError(f"--set {quote(item)}: expected field=value, e.g. proximal_length_mm=60")
         name, _, text = item.partition("=")
         spec = field_spec(name.strip())
         changes[spec.name] = spec.parse(text.strip())

@@ -18,8 +18,14 @@ that imports dask; it does so lazily, so the core runs without the optional `das
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import multiprocessing
 import os
+import signal
+import sys
+import threading
+import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -52,6 +58,52 @@ def worker_environment() -> Iterator[None]:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = old
+
+
+#: How often a worker checks that the process that started the pool is still alive.
+WATCH_INTERVAL_S = 0.5
+
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def _process_alive(pid: int) -> bool:
+    """True while `pid` runs (a zombie, killed and not yet reaped, counts as gone)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            state = fh.read().rsplit(b")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return True  # no /proc (not Linux): the signal test above is all there is
+    return state not in (b"Z", b"X")
+
+
+def _watch_driver(driver_pid: int, parent_pid: int) -> None:
+    while True:
+        time.sleep(WATCH_INTERVAL_S)
+        if os.getppid() != parent_pid or not _process_alive(driver_pid):
+            os._exit(1)  # the driver is gone (even by SIGKILL): nobody will read this worker's results
+
+
+def start_worker(driver_pid: int) -> None:
+    """Initializer of every pool worker: end the worker soon after the driving process dies.
+
+    On Linux the kernel sends SIGKILL when the worker's parent (the fork server) exits
+    (PR_SET_PDEATHSIG); everywhere, a daemon thread checks the driver's pid every
+    `WATCH_INTERVAL_S`, so a `kill -9` of `studio batch` leaves no worker behind.
+    """
+    parent_pid = os.getppid()
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):  # no prctl: the thread below remains
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        if os.getppid() != parent_pid:  # pragma: no cover - the parent died before prctl took effect
+            os._exit(1)
+    threading.Thread(target=_watch_driver, args=(driver_pid, parent_pid), name="studio-driver-watch",
+                     daemon=True).start()
 
 
 class EngineError(StudioError):
@@ -156,7 +208,8 @@ class ProcessPoolRunner(_RunnerBase):
     def _executor(self) -> ProcessPoolExecutor:
         if self._pool is None:
             self._pool = ProcessPoolExecutor(
-                max_workers=self.workers, mp_context=multiprocessing.get_context(self.context)
+                max_workers=self.workers, mp_context=multiprocessing.get_context(self.context),
+                initializer=start_worker, initargs=(os.getpid(),),
             )
         return self._pool
 

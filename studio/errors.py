@@ -34,3 +34,25 @@ class GraspError(StudioError):
 class JobCancelledError(StudioError):
     """A long job was cancelled by its caller."""
 
+
+
+#: How many characters of a bad value an error message quotes.
+QUOTE_LIMIT = 40
+
+
+def quote(value: object, limit: int = QUOTE_LIMIT) -> str:
+    """repr() of a bad value for an error message, at most about `limit` characters.
+
+    Safe on any input: a 50 MB list, a 400-digit integer or a list nested 1,000 deep is quoted
+    by its first characters, never echoed whole and never recursed into without bound.
+    """
+    import reprlib
+
+    r = reprlib.Repr()
+    r.maxlevel, r.maxlist, r.maxtuple, r.maxdict, r.maxset = 3, 4, 4, 4, 4
+    r.maxstring, r.maxother, r.maxlong = limit, limit, limit
+    try:
+        text = r.repr(value)
+    except Exception:  # a repr that raises: name the type instead
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= limit + 3 else text[:limit] + "…"

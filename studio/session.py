@@ -28,12 +28,14 @@ from studio.design import (
     FIELD_SPECS,
     GripperDesign,
     design_from_mapping,
+    design_from_text,
     design_to_text,
     field_spec,
     load_design,
     write_atomic,
 )
 from studio.errors import DesignError, JobCancelledError, ObjectError, StudioError
+from studio.files import remove_stale_temporaries
 from studio.mechanism import FingerMechanism, MotorModel
 from studio.planar import PlanarClosing, close_against_outline
 
@@ -72,6 +74,7 @@ class DesignStore:
 
     def __init__(self, directory: str | os.PathLike[str] | None = None) -> None:
         self.directory = Path(directory).expanduser() if directory is not None else default_designs_dir()
+        remove_stale_temporaries(self.directory)  # what autosaves killed mid-write left behind
 
     def _path(self, name: str) -> Path:
         return self.directory / f"{name}.toml"
@@ -467,18 +470,13 @@ class Session:
     def saved_names(self) -> list[str]:
         return self.store.names()
 
-    def load_design_text(self, text: str, fmt: str = "toml") -> Change:
-        """Load a design from file contents (TOML or JSON), e.g. an uploaded design file."""
-        import json
-        import tomllib
+    def load_design_text(self, text: str | bytes, fmt: str = "toml") -> Change:
+        """Load a design from file contents (TOML or JSON), e.g. an uploaded design file.
 
-        try:
-            data = json.loads(text) if fmt == "json" else tomllib.loads(text)
-        except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
-            raise DesignError(f"design file is not valid {fmt.upper()}: {exc}") from None
-        if not isinstance(data, dict):
-            raise DesignError("a design file must hold a table of fields")
-        return self.set_design(design_from_mapping(data, source="uploaded design"))
+        Raises:
+            DesignError: whatever the contents (bad syntax, nesting, size, values), as `load_design`.
+        """
+        return self.set_design(design_from_text(text, fmt, source="uploaded design"))
 
     # ------------------------------------------------------------ geometry and preview
 

@@ -12,8 +12,9 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 from studio.batch import load_sweep, run_sweep
-from studio.cli import add_json_option, emit
+from studio.cli import add_json_option, emit, output_path
 from studio.engine import Runner, make_runner
+from studio.files import prepare_output_dir
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -23,7 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "A rerun into the same DIR skips designs already finished. See studio.batch for the file format.",
     )
     p.add_argument("sweep", metavar="SWEEP.toml", help="sweep file")
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created; reused on resume)")
+    p.add_argument("--out", type=output_path, required=True, metavar="DIR",
+                   help="output directory (created; reused on resume)")
     add_runner_options(p)
     add_json_option(p)
     p.set_defaults(handler=_batch)
@@ -72,6 +74,7 @@ def progress_bar(label: str, enabled: bool = True) -> Iterator[Callable[..., Non
 
 def _batch(args: argparse.Namespace) -> int:
     sweep = load_sweep(args.sweep)
+    prepare_output_dir(args.out, "--out folder")
     with runner_from_args(args) as runner, progress_bar(f"sweep ({runner.description})",
                                                         enabled=not args.json) as update:
         result = run_sweep(sweep, args.out, runner, progress=update)

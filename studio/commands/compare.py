@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 
-from studio.cli import UsageError, add_design_options, add_json_option, design_from_args, emit
+from studio.cli import UsageError, add_design_options, add_json_option, design_from_args, emit, output_path, seed_value
 from studio.design import MECHANISMS
+from studio.errors import quote
+from studio.files import prepare_output_dir
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,12 +21,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--trial", choices=("close", "lift", "pick_place"), default="lift")
     p.add_argument("--approach", choices=("top", "side"), default="top",
                    help="top: pointing down, elongated objects lying; side: upright objects, horizontal gripper")
-    p.add_argument("--seed", type=int, default=0, help="first seed")
+    p.add_argument("--seed", type=seed_value, default=0, help="first seed")
     p.add_argument("--seeds", type=int, default=1, metavar="N",
                    help="run every cell with N seeds (seed .. seed+N-1); marginal grasps differ between seeds")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="worker processes (0 or 1: in this process; default: one per CPU)")
-    p.add_argument("--out", metavar="DIR", default=None, help="write comparison.csv and comparison.md here")
+    p.add_argument("--out", type=output_path, metavar="DIR", default=None,
+                   help="write comparison.csv and comparison.md here")
     add_json_option(p)
     p.set_defaults(handler=_compare)
 
@@ -33,9 +36,12 @@ def _names(text: str, allowed: list[str], what: str) -> list[str]:
     if text.strip() == "all":
         return list(allowed)
     names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise UsageError(f"--{what}s {quote(text)} names no {what}; give 'all' or comma-separated names from: "
+                         f"{', '.join(allowed)}")
     for n in names:
         if n not in allowed:
-            raise UsageError(f"unknown {what} {n!r}; choose from: all, {', '.join(allowed)}")
+            raise UsageError(f"unknown {what} {quote(n)}; choose from: all, {', '.join(allowed)}")
     return names
 
 
@@ -45,6 +51,8 @@ def _compare(args: argparse.Namespace) -> int:
     from studio.sim.compare import compare
 
     design = design_from_args(args)
+    if args.out:
+        prepare_output_dir(args.out, "--out folder")
     if args.seeds < 1:
         raise UsageError(f"--seeds {args.seeds}: need at least 1")
     objects = _names(args.objects, object_names(), "object")

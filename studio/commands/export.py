@@ -8,7 +8,8 @@ from typing import Any
 from cad.check import check_parts
 from cad.export import FORMATS, check_formats, export_all
 from cad.primitive import RESOLUTIONS
-from studio.cli import add_design_options, add_json_option, design_from_args, emit
+from studio.cli import add_design_options, add_json_option, design_from_args, emit, output_path
+from studio.files import prepare_output_dir
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -16,7 +17,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Build every printed part of the design and write the chosen formats under "
                        "--out. Each file is written atomically; prints per-part mass, volume and bounding box.")
     add_design_options(p)
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
+    p.add_argument("--out", type=output_path, required=True, metavar="DIR",
+                   help="output directory (created if missing)")
     p.add_argument("--format", default=",".join(FORMATS), metavar="LIST",
                    help=f"comma-separated formats from {','.join(FORMATS)} (default: all)")
     p.add_argument("--resolution", default="print", choices=RESOLUTIONS, help="mesh resolution (default: print)")
@@ -27,6 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _export(args: argparse.Namespace) -> int:
     design = design_from_args(args)
     formats = check_formats(args.format.split(","))
+    prepare_output_dir(args.out, "--out folder")  # before the parts are built
     written = export_all(design, args.out, formats, args.resolution)
     checks = check_parts(design, args.resolution)
     parts: dict[str, Any] = {

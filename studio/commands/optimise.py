@@ -8,9 +8,9 @@ import math
 from pathlib import Path
 from typing import Any
 
-from studio.cli import add_design_options, add_json_option, design_from_args, emit
+from studio.cli import add_design_options, add_json_option, design_from_args, emit, output_path, seed_value
 from studio.commands.batch import add_runner_options, progress_bar, runner_from_args
-from studio.design import write_atomic
+from studio.files import prepare_output_dir, write_atomic
 from studio.optimise import (
     PAPER_ITERATIONS,
     PAPER_LENGTHS_MM,
@@ -40,12 +40,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="objects of the pool: 'all' (the 18 of the library) or comma-separated names")
     p.add_argument("--iterations", type=int, default=PAPER_ITERATIONS, metavar="N",
                    help=f"proposals after the seed (default {PAPER_ITERATIONS}, as in the paper)")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the proposals and the planner")
+    p.add_argument("--seed", type=seed_value, default=0, metavar="S", help="seed of the proposals and the planner")
     p.add_argument("--per-object", type=int, default=42, metavar="N",
                    help="grasps planned per object (default 42: 18 x 42 ≈ the paper's 760)")
     p.add_argument("--tune-mechanism", action="store_true",
                    help="also run the §III-B step: search pulley radii and springs so both links touch together")
-    p.add_argument("--out", default="optimise-out", metavar="DIR", help="output directory (default optimise-out)")
+    p.add_argument("--out", type=output_path, default="optimise-out", metavar="DIR",
+                   help="output directory (default optimise-out)")
     p.add_argument("--no-plot", action="store_true", help="do not draw convergence.png")
     add_runner_options(p)
     add_json_option(p)
@@ -54,7 +55,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _optimise(args: argparse.Namespace) -> int:
     design = design_from_args(args)
-    out = Path(args.out)
+    out = prepare_output_dir(args.out, "--out folder")
     show = not args.json
     with runner_from_args(args) as runner:
         with progress_bar(f"annealing ({runner.description})", enabled=show) as update:

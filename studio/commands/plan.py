@@ -8,7 +8,8 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from studio.cli import UsageError, add_design_options, add_json_option, design_from_args, emit
+from studio.cli import UsageError, add_design_options, add_json_option, design_from_args, emit, output_path, seed_value
+from studio.files import prepare_output_file
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,9 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="objects to plan on: 'all' (default) or comma-separated library names")
     p.add_argument("--per-object", type=int, default=42, metavar="N",
                    help="grasps wanted per object (default 42: the paper's 760 over 18 objects)")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="planner seed (default 0)")
+    p.add_argument("--seed", type=seed_value, default=0, metavar="S", help="planner seed (default 0)")
     p.add_argument("--mechanism", default=None, metavar="NAME", help="override the design's mechanism")
-    p.add_argument("--out", default=None, metavar="FILE", help="save the pool as .npz")
+    p.add_argument("--out", type=output_path, default=None, metavar="FILE", help="save the pool as .npz")
     p.add_argument("--check-sim", type=int, default=0, metavar="N",
                    help="compare N sampled grasps per object with pybullet close trials (planned on the object "
                    "as the simulation places it) and print the agreement")
@@ -52,6 +53,8 @@ def _plan(args: argparse.Namespace) -> int:
     if args.check_sim < 0:
         raise UsageError(f"--check-sim {args.check_sim}: must be at least 0")
     design = design_from_args(args)
+    if args.out:
+        prepare_output_file(args.out, "--out file")
     if args.mechanism is not None:
         design = design.replace(mechanism=args.mechanism)
     names = _object_names(args.objects)

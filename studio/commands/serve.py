@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import errno
+import socket
 import time
 
+from studio.cli import UsageError, output_path
 from studio.design import load_design
+from studio.errors import quote
+from studio.files import prepare_output_dir
 from studio.server import LIGHTING
 
 
@@ -16,8 +21,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--design", metavar="FILE", help="design file every new tab starts from (.toml/.json)")
     p.add_argument("--host", default="127.0.0.1", help="interface to bind (default: 127.0.0.1, this machine "
                    "only; 0.0.0.0 exposes the studio to the network)")
-    p.add_argument("--port", type=int, default=8080, help="port (default 8080; the next free one if taken)")
-    p.add_argument("--designs-dir", metavar="DIR", help="where designs autosave and are saved by name "
+    p.add_argument("--port", type=port_number, default=8080, help="port (default 8080; the next free one if taken)")
+    p.add_argument("--designs-dir", type=output_path, metavar="DIR",
+                   help="where designs autosave and are saved by name "
                    "(default: $GRIPPER_STUDIO_DESIGNS_DIR or ~/.local/share/gripper-studio/designs)")
     p.add_argument("--lighting", choices=LIGHTING, default="full",
                    help="full: environment map and shadows (default); simple: plain lights without shadows, "
@@ -25,8 +31,46 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=_serve)
 
 
+def port_number(text: str) -> int:
+    """argparse type of --port: a TCP port, 0 (any free one) to 65535."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{quote(text)} is not a port number; allowed: 0 to 65535") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{port} is out of range; allowed: 0 to 65535")
+    return port
+
+
+def check_bind(host: str, port: int) -> None:
+    """Refuse, before the server starts, an address this machine cannot listen on.
+
+    A port in use passes (the server moves to the next free one); an address of another machine,
+    an unknown host name or a forbidden port is a UsageError with the system's reason.
+    """
+    try:
+        infos = socket.getaddrinfo(host or None, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
+    except (socket.gaierror, UnicodeError) as exc:
+        raise UsageError(f"--host {quote(host)}: cannot resolve it ({exc}); use 127.0.0.1 or an address "
+                         "of this machine") from None
+    family, kind, proto, _, address = infos[0]
+    with socket.socket(family, kind, proto) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind(address)
+        except OSError as exc:
+            if exc.errno == errno.EADDRINUSE:
+                return
+            raise UsageError(f"--host {quote(host)} --port {port}: cannot listen there: {exc.strerror}; use "
+                             "127.0.0.1 or an address of this machine") from None
+
+
 def _serve(args: argparse.Namespace) -> int:
     design = load_design(args.design) if args.design else None
+    check_bind(args.host, args.port)
+    from studio.session import default_designs_dir
+
+    prepare_output_dir(args.designs_dir or default_designs_dir(), "designs folder")
     from studio.server.app import StudioApp  # viser only when serving
 
     app = StudioApp(host=args.host, port=args.port, designs_dir=args.designs_dir, design=design,

@@ -6,8 +6,9 @@ import argparse
 import sys
 from typing import Any
 
-from studio.cli import add_design_options, add_json_option, design_from_args, emit
+from studio.cli import add_design_options, add_json_option, design_from_args, emit, output_path, seed_value
 from studio.design import MECHANISMS
+from studio.files import prepare_output_file
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,8 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--approach", choices=("top", "side"), default="top",
                    help="top: pointing down, elongated objects lying (default); side: upright object, "
                    "gripper horizontal next to it (close and lift)")
-    p.add_argument("--seed", type=int, default=0, help="placement jitter and sensor noise seed")
-    p.add_argument("--out", metavar="FILE.npz", default=None, help="save the trajectory here")
+    p.add_argument("--seed", type=seed_value, default=0, help="placement jitter and sensor noise seed")
+    p.add_argument("--out", type=output_path, metavar="FILE.npz", default=None, help="save the trajectory here")
     add_json_option(p)
     p.set_defaults(handler=_simulate)
 
@@ -44,10 +45,12 @@ def object_from_args(args: argparse.Namespace) -> Any:
 
 
 def _simulate(args: argparse.Namespace) -> int:
+    design = design_from_args(args)  # bad input is refused before pybullet loads
+    obj = object_from_args(args)
+    if args.out:
+        prepare_output_file(args.out, "--out file")
     from studio.sim.trial import run_trial
 
-    design = design_from_args(args)
-    obj = object_from_args(args)
     show_bar = not args.json and sys.stderr.isatty()
     with _bar(f"{args.trial} {getattr(obj, 'name', 'object')}", show_bar) as update:
         traj = run_trial(design, obj, args.trial, mechanism=args.mechanism, seed=args.seed, progress=update,

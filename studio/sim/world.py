@@ -11,21 +11,22 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
-import sys
 import tempfile
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pybullet as pb
-import pybullet_data
-from pybullet_utils.bullet_client import BulletClient
 
 from studio.design import GripperDesign
 from studio.errors import SimulationError
+from studio.sim.stdio import quiet_c_output
+
+with quiet_c_output():  # pybullet prints a build-time banner (on stderr) on import
+    import pybullet as pb
+    import pybullet_data
+    from pybullet_utils.bullet_client import BulletClient
 
 #: Physics rate. The default tendon force is tens of N (40 N driver limit, 150 N motor stall):
 #: at 240 Hz such forces push joints through their stops and fling objects (notes §1.3, §7);
@@ -80,25 +81,6 @@ def gripper_urdf(design: GripperDesign, resolution: str = "draft") -> Path:
     return path
 
 
-@contextlib.contextmanager
-def quiet_stdout() -> Iterator[None]:
-    """Silence pybullet's C-level "argv[0]=" line on connect, so that `--json` output stays JSON."""
-    try:
-        fd = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):  # captured or replaced stdout: nothing to protect
-        yield
-        return
-    sys.stdout.flush()
-    saved = os.dup(fd)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), fd)
-            yield
-    finally:
-        os.dup2(saved, fd)
-        os.close(saved)
-
-
 @dataclass(frozen=True)
 class BodyPose:
     position_m: np.ndarray  # (3,)
@@ -116,7 +98,7 @@ class World:
     def __init__(self, time_step_s: float = TIME_STEP_S, solver_iterations: int = SOLVER_ITERATIONS) -> None:
         self.time_step_s = float(time_step_s)
         self.solver_iterations = int(solver_iterations)
-        with quiet_stdout():
+        with quiet_c_output():
             self.client = BulletClient(connection_mode=pb.DIRECT)
         c = self.client
         c.setPhysicsEngineParameter(fixedTimeStep=self.time_step_s, numSolverIterations=self.solver_iterations,
