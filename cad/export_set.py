@@ -69,8 +69,9 @@ def write_export_set(out: Path, files: Mapping[str, bytes], design: GripperDesig
     """Write `files` (relative path -> bytes) under `out` as one set; returns the manifest's path.
 
     Raises:
-        ExportError: a file or folder stands in the way (nothing is written).
-        OSError: `out` cannot be written; the previous set and its manifest are left as they were.
+        ExportError: a file or folder stands in the way, or the files cannot be written (full disk):
+            the previous set and its manifest are left as they were.
+        OSError: `out` cannot be created or written at all.
     """
     names = sorted(files)
     _check_targets(out, [*names, MANIFEST_NAME])
@@ -78,13 +79,17 @@ def write_export_set(out: Path, files: Mapping[str, bytes], design: GripperDesig
     clean_export_folder(out)
     staging = make_temp_dir(out / "export")
     try:
-        for rel in names:
-            path = staging / rel
-            path.parent.mkdir(parents=True, exist_ok=True)
-            with open(path, "wb") as fh:
-                fh.write(files[rel])
-                fh.flush()
-                os.fsync(fh.fileno())
+        try:
+            for rel in names:
+                path = staging / rel
+                path.parent.mkdir(parents=True, exist_ok=True)
+                with open(path, "wb") as fh:
+                    fh.write(files[rel])
+                    fh.flush()
+                    os.fsync(fh.fileno())
+        except OSError as exc:
+            raise ExportError(f"cannot write the export into {quote_path(out)}: {exc.strerror or exc}; "
+                              "the folder's previous export is unchanged") from None
         (out / MANIFEST_NAME).unlink(missing_ok=True)  # from here until the end the set is unfinished
         for rel in names:
             (out / rel).parent.mkdir(parents=True, exist_ok=True)

@@ -57,7 +57,7 @@ def test_a_full_disk_mid_export_leaves_the_previous_set_whole_and_no_temporaries
         real_fsync(fd)
 
     monkeypatch.setattr(export_set.os, "fsync", full_disk)
-    with pytest.raises(OSError, match="No space left"):
+    with pytest.raises(ExportError, match="No space left on device; the folder's previous export is unchanged"):
         export_all(NEW, tmp_path, ("stl", "urdf"), "draft")
     assert _files(tmp_path) == before
     verify_export(tmp_path, OLD)

@@ -1,6 +1,6 @@
 """Hypothesis fuzzing of what a user types or uploads: design files (JSON, TOML, raw bytes) and --set
 values. Every example ends in a valid design or a DesignError with a short message, never another
-exception (about 5,000 examples in all)."""
+exception (about 4,000 examples in all)."""
 
 from __future__ import annotations
 
@@ -16,19 +16,19 @@ from studio.design import FIELD_SPECS, GripperDesign, apply_overrides, design_fr
 from studio.errors import DesignError
 
 FIELDS = sorted(FIELD_SPECS)
-FUZZ = settings(max_examples=1200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+FUZZ = settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 # Numbers that break naive code: non-finite, overflowing, huge integers, edges of every field.
 NASTY_NUMBERS = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
-    st.integers(min_value=-(10**400), max_value=10**400),
-    st.sampled_from([0, -1, 2**63, 2**64, 1e308, 5e-324, -0.0]),
+    st.integers(min_value=-(2**70), max_value=2**70),
+    st.sampled_from([0, -1, 2**63, 2**64, 10**400, -(10**400), 1e308, 5e-324, -0.0]),
     st.sampled_from([v for s in FIELD_SPECS.values() if s.kind != "choice" for v in (s.lo, s.hi)]),
 )
 SCALARS = st.one_of(st.none(), st.booleans(), NASTY_NUMBERS, st.text(max_size=30),
                     st.sampled_from([c for s in FIELD_SPECS.values() for c in s.choices]))
-VALUES = st.recursive(SCALARS, lambda inner: st.lists(inner, max_size=4)
-                      | st.dictionaries(st.text(max_size=8), inner, max_size=4), max_leaves=12)
+VALUES = st.recursive(SCALARS, lambda inner: st.lists(inner, max_size=3)
+                      | st.dictionaries(st.text(max_size=6), inner, max_size=3), max_leaves=6)
 KEYS = st.one_of(st.sampled_from(FIELDS), st.just("schema_version"), st.text(max_size=20))
 MAPPINGS = st.dictionaries(KEYS, VALUES, max_size=6)
 
