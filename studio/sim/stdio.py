@@ -7,7 +7,12 @@ import contextlib
 import ctypes
 import os
 import sys
+import threading
 from collections.abc import Iterator
+
+#: One redirection of the process's outputs at a time: two threads that each saved and restored fd 1
+#: could restore each other's /dev/null (stdout lost for good) or let a connect print between them.
+_OUTPUT_LOCK = threading.Lock()
 
 
 def _flush_c_stdio() -> None:
@@ -16,36 +21,31 @@ def _flush_c_stdio() -> None:
         ctypes.CDLL(None).fflush(None)
 
 
-def _fd_of(stream: object, default: int) -> int:
-    try:
-        return int(stream.fileno())  # type: ignore[attr-defined]
-    except (AttributeError, OSError, ValueError):  # captured or replaced: C still writes to the default fd
-        return default
-
-
 @contextlib.contextmanager
 def quiet_c_output() -> Iterator[None]:
-    """Send what C code writes to stdout and stderr inside the block to /dev/null.
+    """Point file descriptors 1 and 2 at /dev/null inside the block, under a process-wide lock.
 
-    Python's and C's buffers are flushed on the way in and out, so nothing written before the
-    block is lost and nothing C buffered inside it reaches the real outputs afterwards.
+    The C library writes to fds 1 and 2 whatever Python's `sys.stdout` and `sys.stderr` are, so the
+    descriptors themselves are redirected. Python's and C's buffers are flushed on the way in and
+    out, so nothing written before the block is lost and nothing C buffered inside it leaks after.
     """
-    sys.stdout.flush()
-    sys.stderr.flush()
-    _flush_c_stdio()
-    fds = sorted({_fd_of(sys.stdout, 1), _fd_of(sys.stderr, 2)})
-    saved: list[tuple[int, int]] = []
-    try:
-        with open(os.devnull, "w") as null:
-            for fd in fds:
-                try:
-                    saved.append((fd, os.dup(fd)))
-                except OSError:  # that output is closed: nothing to protect
-                    continue
-                os.dup2(null.fileno(), fd)
-            yield
-            _flush_c_stdio()
-    finally:
-        for fd, copy in saved:
-            os.dup2(copy, fd)
-            os.close(copy)
+    with _OUTPUT_LOCK:
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(AttributeError, OSError, ValueError):
+                stream.flush()
+        _flush_c_stdio()
+        saved: list[tuple[int, int]] = []
+        try:
+            with open(os.devnull, "w") as null:
+                for fd in (1, 2):
+                    try:
+                        saved.append((fd, os.dup(fd)))
+                    except OSError:  # that output is closed: nothing to protect
+                        continue
+                    os.dup2(null.fileno(), fd)
+                yield
+                _flush_c_stdio()
+        finally:
+            for fd, copy in saved:
+                os.dup2(copy, fd)
+                os.close(copy)

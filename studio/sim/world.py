@@ -10,6 +10,7 @@ it directly.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import tempfile
 from collections.abc import Sequence
@@ -19,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from cad.urdf import cached_urdf_package
 from studio.design import GripperDesign
 from studio.errors import SimulationError
 from studio.sim.stdio import quiet_c_output
@@ -50,8 +52,6 @@ FINGER_JOINTS = ("proximal_joint", "distal_joint")
 #: A point or vector: any sequence of floats or a numpy array.
 Vec = Sequence[float] | np.ndarray
 
-_URDF_CACHE: dict[tuple[Any, ...], Path] = {}
-_URDF_DIR: Path | None = None
 
 
 def xyzw_to_wxyz(q: Sequence[float]) -> tuple[float, float, float, float]:
@@ -63,21 +63,21 @@ def wxyz_to_xyzw(q: Sequence[float]) -> tuple[float, float, float, float]:
 
 
 def gripper_urdf(design: GripperDesign, resolution: str = "draft") -> Path:
-    """The CAD package's URDF for a design, generated once per design and process."""
-    global _URDF_DIR
-    key = (tuple(sorted(design.to_dict().items())), resolution)
-    cached = _URDF_CACHE.get(key)
-    if cached is not None and cached.exists():
-        return cached
-    try:
-        from cad.urdf import write_urdf_package
-    except ImportError as exc:  # pragma: no cover - only before the CAD package exists
-        raise SimulationError(f"the gripper URDF cannot be built: cad.urdf is missing ({exc})") from None
-    if _URDF_DIR is None:
-        _URDF_DIR = Path(tempfile.mkdtemp(prefix="studio_sim_urdf_"))
-    out = _URDF_DIR / f"design_{len(_URDF_CACHE)}"
-    path = Path(write_urdf_package(design, out, resolution=resolution))
-    _URDF_CACHE[key] = path
+    """The design's URDF package in the bounded cache folder (cad.urdf), remembered for the last few
+    designs of this process."""
+    return _gripper_urdf(design, resolution)
+
+
+@functools.lru_cache(maxsize=16)
+def _gripper_urdf_cached(design: GripperDesign, resolution: str) -> Path:
+    return cached_urdf_package(design, resolution)
+
+
+def _gripper_urdf(design: GripperDesign, resolution: str) -> Path:
+    path = _gripper_urdf_cached(design, resolution)
+    if not path.is_file():  # removed from the cache folder meanwhile
+        _gripper_urdf_cached.cache_clear()
+        path = _gripper_urdf_cached(design, resolution)
     return path
 
 
