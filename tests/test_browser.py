@@ -73,7 +73,7 @@ def _open(browser, app: StudioApp, page=None):
     if page is None:
         page = browser.new_page()
         page.set_default_timeout(ACTION_TIMEOUT_MS)
-        page.goto(f"{app.url}?fixedDpr=1")
+        page.goto(f"{app.url}&fixedDpr=1")
     else:
         page.reload()
     page.wait_for_function("() => !document.body.innerText.includes('Connecting...')", timeout=120_000)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from pathlib import Path
@@ -10,7 +11,10 @@ import viser
 
 from studio.design import GripperDesign
 from studio.server import LIGHTING
+from studio.server.access import AccessPolicy, start_viser
+from studio.server.outbox import STUCK_S, disconnect
 from studio.server.tab import SETTLE_S, StudioTab, TabConfig
+from studio.server.worker import FairGate
 from studio.session import DesignStore
 
 
@@ -26,6 +30,12 @@ class StudioApp:
             are, and a reloaded tab gets its own last design back); None: the most recent autosave.
         settle_s: quiet time after a slider's last value before the print-resolution rebuild.
         verbose: viser's connection log.
+        token: the secret every page and websocket must show (see studio.server.access): True
+            generates one (default), False serves without one (only allowed on a loopback host).
+        allowed_hosts: host names the studio may be reached by besides IP addresses and localhost.
+        parallel_jobs: interactive jobs (edits and their rebuilds) of all tabs that run at once; the tabs take
+            turns, least recently served first (studio.server.worker.FairGate). Default: the cores, at most 2.
+        stuck_s: a client that takes none of its queued messages for this long is disconnected.
         lighting: "full" (viser's environment map and shadow-casting lights) or "simple" (default
             lights without shadows and a sky/ground hemisphere light, no environment map), for
             browsers without a GPU: in software WebGL (SwiftShader, 1280 x 800) the environment map
@@ -34,13 +44,17 @@ class StudioApp:
 
     def __init__(self, *, host: str = "127.0.0.1", port: int = 8080, designs_dir: str | Path | None = None,
                  design: GripperDesign | None = None, settle_s: float = SETTLE_S,
-                 verbose: bool = False, lighting: str = "full") -> None:
+                 verbose: bool = False, lighting: str = "full", token: str | bool = True,
+                 allowed_hosts: tuple[str, ...] = (), parallel_jobs: int | None = None,
+                 stuck_s: float = STUCK_S) -> None:
         if lighting not in LIGHTING:
             raise ValueError(f"lighting = {lighting!r}: allowed are {', '.join(LIGHTING)}")
+        self.access = AccessPolicy.for_bind(host, token, allowed_hosts)
         self.store = DesignStore(designs_dir)
         self.config = TabConfig(store=self.store, settle_s=settle_s, initial_design=design,
-                                claim_slot=self._claim_slot)
-        self.server = viser.ViserServer(host=host, port=port, label="Gripper Studio", verbose=verbose)
+                                claim_slot=self._claim_slot, stuck_s=stuck_s,
+                                gate=FairGate(parallel_jobs or min(2, os.cpu_count() or 1)))
+        self.server = start_viser(self.access, host=host, port=port, label="Gripper Studio", verbose=verbose)
         self.server.gui.configure_theme(show_share_button=False, control_width="large", dark_mode=False,
                                         brand_color=(235, 140, 60))
         self.server.scene.set_up_direction("+z")
@@ -58,6 +72,8 @@ class StudioApp:
         self._tabs_lock = threading.Lock()
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
+        self._stopped = threading.Event()
+        threading.Thread(target=self._watch_outboxes, name="studio-outbox-watchdog", daemon=True).start()
 
     @property
     def host(self) -> str:
@@ -68,10 +84,18 @@ class StudioApp:
         return self.server.get_port()
 
     @property
+    def token(self) -> str | None:
+        return self.access.token
+
+    @property
     def url(self) -> str:
+        """The address to open, with the token (the one URL `studio serve` prints)."""
         host = self.host
-        shown = "127.0.0.1" if host in ("0.0.0.0", "") else host
-        return f"http://{shown}:{self.port}/"
+        shown = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
+        if ":" in shown:
+            shown = f"[{shown}]"
+        query = f"?token={self.token}" if self.token else ""
+        return f"http://{shown}:{self.port}/{query}"
 
     def _claim_slot(self, slot: str, claimant: StudioTab) -> None:
         with self._tabs_lock:
@@ -90,6 +114,17 @@ class StudioApp:
         if tab is not None:
             tab.close()
 
+    def _watch_outboxes(self) -> None:
+        """Disconnect a client that has not taken its queued messages for `stuck_s` (it does not read)."""
+        period = min(1.0, self.config.stuck_s / 4)
+        while not self._stopped.wait(period):
+            with self._tabs_lock:
+                tabs = list(self.tabs.values())
+            for tab in tabs:
+                if tab.outbox.stuck_s() > self.config.stuck_s:
+                    disconnect(self.server, tab.client.client_id,
+                               f"took none of its {tab.outbox.pending()} queued messages for {self.config.stuck_s:g} s")
+
     def wait_for_tabs(self, count: int = 1, timeout: float = 30.0) -> list[StudioTab]:
         """Block until `count` tabs are connected and built (tests and the benchmark)."""
         t0 = time.monotonic()
@@ -102,6 +137,7 @@ class StudioApp:
         raise TimeoutError(f"{count} tab(s) did not connect within {timeout} s")
 
     def stop(self) -> None:
+        self._stopped.set()
         with self._tabs_lock:
             tabs, self.tabs = list(self.tabs.values()), {}
         for tab in tabs:
