@@ -18,7 +18,7 @@ def app(tmp_path):
 
 @pytest.fixture()
 def client(app):
-    c = HeadlessClient(app.port)
+    c = HeadlessClient(app.port, token=app.token)
     yield c
     c.close()
 
