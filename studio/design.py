@@ -23,10 +23,11 @@ from typing import Any
 import tomli_w
 
 from studio.errors import DesignError
+from studio.mechanisms import network_names
 
 SCHEMA_VERSION = 1
 
-MECHANISMS: tuple[str, ...] = ("movable_pulley", "sequential", "coupled", "spring_tendon")
+MECHANISMS: tuple[str, ...] = network_names()
 MOTOR_RATING_SIDES: tuple[str, ...] = ("motor_shaft", "output_shaft")
 
 #: Panel groups, in the order the studio shows them.

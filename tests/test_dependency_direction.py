@@ -40,7 +40,8 @@ HEAVY = {
     "distributed": ("studio/engine.py",),
 }
 
-PURE = ("cad/", "objects/", "studio/mechanism.py", "studio/grasp/", "studio/design.py", "studio/planar.py",
+PURE = ("cad/", "objects/", "studio/mechanism.py", "studio/mechanisms/", "studio/finger.py", "studio/grasp/",
+        "studio/design.py", "studio/planar.py",
         "studio/sensors.py")
 FORBIDDEN_FOR_PURE = ("studio.sim", "studio.server", "studio.cli", "studio.commands", "studio.session")
 

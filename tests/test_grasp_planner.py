@@ -14,7 +14,7 @@ from studio.errors import GraspError
 from studio.grasp.closing import ClosingModel, close_outlines, link_rectangles
 from studio.grasp.planner import aperture_mm, plan_grasps
 from studio.grasp.slicing import principal_axes, slice_mesh
-from studio.planar import circle_outline, close_against_outline, resample_outline
+from studio.planar import FingerGeometry, circle_outline, close_against_outline, resample_outline
 
 RADIUS = 30.0
 HEIGHT = 120.0
@@ -39,19 +39,49 @@ def batch_of(outlines):
     return np.concatenate(pts), np.concatenate(nrm), np.concatenate(seg)
 
 
+def assert_no_link_sinks_in_and_contacts_lie_on_their_links(design, poly, closing, tol_mm=1.0):
+    """At the end of a closing no outline point lies deeper than tol_mm inside a link, and each
+    contact point lies on its link's rectangle (within tol_mm)."""
+    pts, _ = resample_outline(poly, 0.5)
+    h = design.link_thickness_mm / 2
+    for f in (0, 1):
+        frames = FingerGeometry.from_design(design, f).link_frames(closing.final_q_rad[f])
+        for start, d, n, length in frames:
+            rel = pts - start
+            along, across = rel @ d, rel @ n
+            deep = (along > tol_mm) & (along < length - tol_mm) & (np.abs(across) < h - tol_mm)
+            assert not deep.any(), (f, closing.end_reason)
+    for c in closing.contacts:
+        start, d, n, length = FingerGeometry.from_design(design, c.finger).link_frames(
+            closing.final_q_rad[c.finger])[("proximal", "distal").index(c.link)]
+        rel = c.point_mm - start
+        assert -tol_mm <= rel @ d <= length + tol_mm and abs(rel @ n) <= h + tol_mm
+
+
 @pytest.mark.parametrize("mechanism", MECHANISMS)
-def test_batched_closing_agrees_with_the_planar_closing_for_every_mechanism(mechanism):
+def test_the_closing_stops_each_link_on_the_outline_for_every_mechanism(mechanism):
     design = GripperDesign(mechanism=mechanism)
+    touched = 0
+    for r, c in CIRCLES:
+        poly = circle_outline(r, c)
+        closing = close_against_outline(design, poly)
+        assert not closing.initial_overlap
+        assert_no_link_sinks_in_and_contacts_lie_on_their_links(design, poly, closing)
+        for contact in closing.contacts:
+            assert np.linalg.norm(contact.point_mm - np.array(c)) == pytest.approx(r, abs=1.0)
+        touched += bool(closing.contacts)
+    assert touched >= len(CIRCLES) - 1
+
+
+def test_the_batched_closing_of_many_outlines_equals_each_closed_alone():
+    design = GripperDesign()
     outlines = [circle_outline(r, c) for r, c in CIRCLES]
     batch = close_outlines(design, *batch_of(outlines), len(outlines))
     for i, poly in enumerate(outlines):
-        ref = close_against_outline(design, poly)
+        alone = close_against_outline(design, poly)
         mine = {(f, ("proximal", "distal")[k]) for f, k in zip(*np.nonzero(batch.contact_mask[i]), strict=True)}
-        assert mine == ref.contact_links(), (i, ref.end_reason)
-        np.testing.assert_allclose(batch.q_final_rad[i], ref.final_q_rad, atol=math.radians(0.5))
-        for c in ref.contacts:
-            k = ("proximal", "distal").index(c.link)
-            assert np.linalg.norm(batch.contact_point_mm[i, c.finger, k] - c.point_mm) < 1.5
+        assert mine == alone.contact_links()
+        np.testing.assert_allclose(batch.q_final_rad[i], alone.final_q_rad, atol=1e-9)
 
 
 def random_outline(rng: np.random.Generator) -> np.ndarray:
@@ -73,21 +103,17 @@ def random_outline(rng: np.random.Generator) -> np.ndarray:
 
 
 @pytest.mark.parametrize("mechanism", MECHANISMS)
-def test_batched_closing_agrees_with_the_planar_closing_on_random_outlines(mechanism):
+def test_the_closing_stops_each_link_on_random_outlines(mechanism):
     design = GripperDesign(mechanism=mechanism)
     rng = np.random.default_rng(7)
-    outlines = [random_outline(rng) for _ in range(15)]
-    batch = close_outlines(design, *batch_of(outlines), len(outlines))
     compared = 0
-    for i, poly in enumerate(outlines):
-        ref = close_against_outline(design, poly)
-        assert bool(batch.initial_overlap[i]) == ref.initial_overlap
-        if ref.initial_overlap:
+    for _ in range(15):
+        poly = random_outline(rng)
+        closing = close_against_outline(design, poly)
+        if closing.initial_overlap:
             continue
         compared += 1
-        mine = {(f, ("proximal", "distal")[k]) for f, k in zip(*np.nonzero(batch.contact_mask[i]), strict=True)}
-        assert mine == ref.contact_links()
-        np.testing.assert_allclose(batch.q_final_rad[i], ref.final_q_rad, atol=math.radians(1.0))
+        assert_no_link_sinks_in_and_contacts_lie_on_their_links(design, poly, closing)
     assert compared >= 5
 
 

@@ -27,8 +27,9 @@ from functools import lru_cache
 import numpy as np
 
 from studio.design import GripperDesign
+from studio.finger import FINGER_SIDES, FingerGeometry, finger_links, finger_rectangles, fingers_overlap
 from studio.mechanism import FingerMechanism, MotorModel
-from studio.planar import FingerGeometry
+from studio.mechanisms import mechanism_name
 
 #: Samples of the shared free closing path (phase A).
 NUM_PATH_SAMPLES = 24
@@ -65,7 +66,7 @@ class ClosingModel:
 
     @classmethod
     def from_design(cls, design: GripperDesign, mechanism: str | None = None) -> ClosingModel:
-        return _model_cached(design, mechanism or design.mechanism)
+        return _model_cached(design, mechanism_name(design, mechanism))
 
     def reach_q2(self, q1: np.ndarray) -> np.ndarray:
         return np.interp(q1, self.reach_q1_rad, self.reach_q2_rad)
@@ -231,7 +232,7 @@ def _close_finger0(m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.nd
 
     # phase A, distal: test on the sampled path, then bisect inside the first hit interval
     phi2 = path[:, 0] + path[:, 1]
-    j2 = j1[None, :] + L1 * np.stack([np.sin(path[:, 0]), np.cos(path[:, 0])], axis=1)
+    j2 = _distal_joint(m, path)
     # along = p·d - j2·d and across = p·n - j2·n for every point and sample, as two small matmuls
     d_k = np.stack([np.sin(phi2), np.cos(phi2)])  # (2, K)
     n_k = np.stack([np.cos(phi2), -np.sin(phi2)])
@@ -256,7 +257,7 @@ def _close_finger0(m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.nd
 
     def distal_hits(s_pt, sel):
         q = m.path_at(s_pt)
-        jj = j1[None, :] + L1 * np.stack([np.sin(q[:, 0]), np.cos(q[:, 0])], axis=1)
+        jj = _distal_joint(m, q)
         return _inside(pts[sel, 0] - jj[:, 0], pts[sel, 1] - jj[:, 1], q[:, 0] + q[:, 1], L2, h)
 
     s_pt_entry = np.full(len(pts), np.inf)
@@ -307,7 +308,7 @@ def _close_finger0(m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.nd
     mask[:, 1] = dist_first
     cpoint[:, 1] = np.where(dist_first[:, None], p, 0.0)
     cnormal[:, 1] = np.where(dist_first[:, None], n, 0.0)
-    j2e = j1[None, :] + L1 * d1
+    j2e = _distal_joint(m, q_event)
     phi2e = q_event[:, 0] + q_event[:, 1]
     d2 = np.stack([np.sin(phi2e), np.cos(phi2e)], axis=1)
     calong[:, 1] = np.where(dist_first, np.einsum("ci,ci->c", p - j2e, d2), 0.0)
@@ -420,45 +421,14 @@ def close_outlines(design: GripperDesign, points_mm: np.ndarray, normals: np.nda
 
 def link_rectangles(m: ClosingModel, q: np.ndarray) -> np.ndarray:
     """Corners (…, 2 fingers, 2 links, 4, 2) of both fingers' links at joint angles q (…, 2, 2)."""
-    q = np.asarray(q, dtype=float)
-    h, L1, L2 = m.half_thickness_mm, m.proximal_mm, m.distal_mm
-    side = np.array([1.0, -1.0])  # finger 0 mirrored is finger 1
-    phi1 = q[..., 0]
-    phi2 = q[..., 0] + q[..., 1]
-
-    def d(phi):
-        return np.stack([np.sin(phi) * side, np.cos(phi)], axis=-1)
-
-    def n(phi):
-        return np.stack([np.cos(phi) * side, -np.sin(phi)], axis=-1)
-
-    j1 = np.stack([m.base_x_mm * side, np.full(2, m.knuckle_mm)], axis=-1)
-    j1 = np.broadcast_to(j1, phi1.shape + (2,))
-    j2 = j1 + L1 * d(phi1)
-    tip = j2 + L2 * d(phi2)
-    rects = []
-    for start, end, nn in ((j1, j2, n(phi1)), (j2, tip, n(phi2))):
-        rects.append(np.stack([start + h * nn, end + h * nn, end - h * nn, start - h * nn], axis=-2))
-    return np.stack(rects, axis=-3)
-
-
-def rectangles_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Separating-axis test of convex quadrilaterals a and b (…, 4, 2), vectorised."""
-    a, b = np.broadcast_arrays(a, b)
-    axes = []
-    for poly in (a, b):
-        e = np.roll(poly, -1, axis=-2) - poly
-        axes.append(np.stack([-e[..., 1], e[..., 0]], axis=-1))
-    ax = np.concatenate(axes, axis=-2)  # (…, 8, 2)
-    pa = np.einsum("...ki,...ai->...ak", a, ax)
-    pb = np.einsum("...ki,...ai->...ak", b, ax)
-    separated = (pa.max(axis=-1) < pb.min(axis=-1) - 1e-9) | (pb.max(axis=-1) < pa.min(axis=-1) - 1e-9)
-    return np.asarray(~separated.any(axis=-1))
+    return finger_rectangles(q, m.base_x_mm, m.knuckle_mm, m.proximal_mm, m.distal_mm, m.half_thickness_mm)
 
 
 def _fingers_collide(m: ClosingModel, q_final: np.ndarray) -> np.ndarray:
-    """Whether finger 0's links overlap finger 1's at the final angles (as planar.fingers_interfere)."""
-    r = link_rectangles(m, q_final)  # (C, 2, 2, 4, 2)
-    a = r[:, 0][:, :, None]  # finger 0 links against
-    b = r[:, 1][:, None, :]  # finger 1 links
-    return np.asarray(rectangles_overlap(a, b).any(axis=(1, 2)))
+    """Whether finger 0's links overlap finger 1's at the final angles."""
+    return fingers_overlap(link_rectangles(m, q_final))
+
+
+def _distal_joint(m: ClosingModel, q: np.ndarray) -> np.ndarray:
+    """Finger 0's distal joint (…, 2) at angles q (…, 2)."""
+    return finger_links(q, FINGER_SIDES[0], m.base_x_mm, m.knuckle_mm, m.proximal_mm, m.distal_mm)[1][0]

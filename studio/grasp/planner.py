@@ -51,6 +51,7 @@ from studio.grasp.closing import END_REASONS, BatchClosing, ClosingModel, close_
 from studio.grasp.envelope import BodyEnvelope, body_envelope, points_inside_hulls, points_inside_outlines
 from studio.grasp.quality import GraspQuality, evaluate_grasps
 from studio.grasp.slicing import Slice, slice_mesh, surface_points
+from studio.mechanisms import mechanism_name
 
 #: Clearance between the outline and each open finger's inner face for a slice to "fit".
 FIT_CLEARANCE_MM = 1.0
@@ -190,6 +191,7 @@ def plan_grasps(design: GripperDesign, obj: Any, *, num_grasps: int = 42, seed: 
     Returns:
         Feasible grasps in candidate-draw order, each with its quality.
     """
+    mechanism = mechanism_name(design, mechanism)
     if num_grasps < 0:
         raise GraspError(f"num_grasps={num_grasps} must be >= 0")
     if not 0.0 <= lateral_offset_ratio <= 1.0:

@@ -28,6 +28,7 @@ from studio.design import GripperDesign, write_atomic
 from studio.errors import GraspError
 from studio.grasp.planner import Grasp, object_name, plan_grasps
 from studio.grasp.quality import pool_quality
+from studio.mechanisms import mechanism_name
 
 #: Contact slots per grasp: proximal and distal on each finger.
 MAX_CONTACTS = 4
@@ -215,6 +216,7 @@ def build_pool(design: GripperDesign, objects: Sequence[Any], per_object: int = 
         progress: called as `progress(done, total)` after each object; may raise to cancel.
         mechanism: override the design's mechanism.
     """
+    mechanism = mechanism_name(design, mechanism)
     targets = [_resolve(o) for o in objects]
     seen = [object_name(t) for t in targets]
     repeated = sorted({n for n in seen if seen.count(n) > 1})
@@ -230,7 +232,7 @@ def build_pool(design: GripperDesign, objects: Sequence[Any], per_object: int = 
         if progress is not None:
             progress(i + 1, len(targets))
     meta = {"design": design.to_dict(), "seed": int(seed), "per_object": int(per_object),
-            "mechanism": mechanism or design.mechanism}
+            "mechanism": mechanism}
     return GraspPool.from_grasps(grasps, names, meta)
 
 
