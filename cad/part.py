@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import threading
-from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -53,6 +51,7 @@ from cad.primitive import (
     translation,
     union,
 )
+from studio.cache import BoundedCache
 from studio.design import GripperDesign
 from studio.errors import GeometryError
 
@@ -450,9 +449,7 @@ BUILDERS: dict[str, Callable[[GripperDesign, str], Part]] = {
     "carriage": build_carriage, "spool": build_spool,
 }
 
-_CACHE: OrderedDict[tuple[Any, ...], Part] = OrderedDict()
-_CACHE_SIZE = 96
-_LOCK = threading.Lock()
+_CACHE: BoundedCache[tuple[Any, ...], Part] = BoundedCache(96)
 
 
 def build_part(design: GripperDesign, name: str, resolution: str = "draft") -> Part:
@@ -461,17 +458,7 @@ def build_part(design: GripperDesign, name: str, resolution: str = "draft") -> P
         raise GeometryError(f"unknown part {name!r}; parts: {', '.join(PART_NAMES)}")
     check_resolution(resolution)
     key = (name, design.values(PART_FIELDS[name]), resolution)
-    with _LOCK:
-        hit = _CACHE.get(key)
-        if hit is not None:
-            _CACHE.move_to_end(key)
-            return hit
-    part = BUILDERS[name](design, resolution)
-    with _LOCK:
-        _CACHE[key] = part
-        while len(_CACHE) > _CACHE_SIZE:
-            _CACHE.popitem(last=False)
-    return part
+    return _CACHE.get_or_make(key, lambda: BUILDERS[name](design, resolution))
 
 
 def build_parts(design: GripperDesign, resolution: str = "draft") -> dict[str, Part]:
@@ -480,5 +467,4 @@ def build_parts(design: GripperDesign, resolution: str = "draft") -> dict[str, P
 
 
 def clear_cache() -> None:
-    with _LOCK:
-        _CACHE.clear()
+    _CACHE.clear()

@@ -62,6 +62,7 @@ import numpy as np
 from studio.design import FIELD_SPECS, GripperDesign, design_from_mapping, field_spec, load_design, write_atomic
 from studio.engine import InProcessRunner, Runner
 from studio.errors import DesignError, StudioError
+from studio.jsonable import json_default
 
 #: Result-file layout version; a file of another version is recomputed, never misread.
 RESULT_VERSION = 1
@@ -624,7 +625,7 @@ def _write_record(designs_dir: Path, did: str, key: str, point: Mapping[str, Any
         "design": dict(fields), "outputs": dict(outputs), "error": error, "seconds": seconds,
         "files": list(files),
     }
-    write_atomic(_record_path(designs_dir, did), json.dumps(record, indent=2, default=_json_value) + "\n")
+    write_atomic(_record_path(designs_dir, did), json.dumps(record, indent=2, default=json_default) + "\n")
 
 
 def _write_files(designs_dir: Path, did: str, files: Mapping[str, bytes]) -> None:
@@ -675,7 +676,7 @@ def _write_table(out: Path, rows: Sequence[Mapping[str, Any]], sweep: Sweep) -> 
     csv_path = write_atomic(out / "results.csv", buf.getvalue())
     json_path = write_atomic(out / "results.json", json.dumps(
         {"sweep": _sweep_manifest(sweep), "columns": columns, "rows": list(rows)}, indent=2,
-        default=_json_value) + "\n")
+        default=json_default) + "\n")
     return csv_path, json_path
 
 
@@ -687,14 +688,6 @@ def _csv_value(value: Any) -> Any:
     return value
 
 
-def _json_value(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return str(value)
-
-
 def _digest(data: Any) -> str:
-    text = json.dumps(data, sort_keys=True, separators=(",", ":"), default=_json_value)
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"), default=json_default)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()

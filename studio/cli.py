@@ -15,6 +15,7 @@ from typing import Any, NoReturn
 
 from studio.design import FIELD_SPECS, GripperDesign, apply_overrides, load_design
 from studio.errors import StudioError
+from studio.jsonable import json_default
 
 #: Subcommand modules under studio/commands, in the order `studio --help` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
@@ -52,24 +53,9 @@ def design_from_args(args: argparse.Namespace) -> GripperDesign:
 def emit(args: argparse.Namespace, data: Any, human: str) -> None:
     """Print JSON (with --json) or the human-readable text."""
     if getattr(args, "json", False):
-        print(json.dumps(data, indent=2, default=_json_default))
+        print(json.dumps(data, indent=2, default=json_default))
     else:
         print(human)
-
-
-def _json_default(obj: Any) -> Any:
-    try:
-        import numpy as np
-
-        if isinstance(obj, np.generic):
-            return obj.item()
-        if isinstance(obj, np.ndarray):
-            return obj.tolist()
-    except ImportError:  # pragma: no cover
-        pass
-    if isinstance(obj, set | tuple):
-        return list(obj)
-    return str(obj)
 
 
 def build_parser() -> argparse.ArgumentParser:

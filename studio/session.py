@@ -12,7 +12,6 @@ import io
 import os
 import re
 import zipfile
-from collections import OrderedDict
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +22,7 @@ import trimesh
 
 from cad.assembly import INSTANCES, assemble
 from cad.part import Part, build_parts
+from studio.cache import BoundedCache
 from studio.derived import derive
 from studio.design import (
     FIELD_SPECS,
@@ -342,8 +342,8 @@ class Session:
         self._redo: list[GripperDesign] = []
         self._merge_key: str | None = None
         self._dirty = False
-        self._closing: OrderedDict[tuple[FingerMechanism, MotorModel], PlanarClosing] = OrderedDict()
-        self._derived: OrderedDict[GripperDesign, dict[str, Any]] = OrderedDict()
+        self._closing: BoundedCache[tuple[FingerMechanism, MotorModel], PlanarClosing] = BoundedCache(8)
+        self._derived: BoundedCache[GripperDesign, dict[str, Any]] = BoundedCache(8)
         self.preview_fraction = 0.0
         self._object_name: str | None = DEFAULT_OBJECT
         self._uploaded: dict[str, Any] = {}
@@ -355,7 +355,7 @@ class Session:
         self._pool: Any | None = None
         self._optimum: Any | None = None
         self._pool_objects: dict[str, Any] = {}
-        self._layout: OrderedDict[tuple[GripperDesign, str | None, str], Layout] = OrderedDict()
+        self._layout: BoundedCache[tuple[GripperDesign, str | None, str], Layout] = BoundedCache(16)
 
     # ------------------------------------------------------------ design and history
 
@@ -509,10 +509,7 @@ class Session:
         """
         d = self._design
         key = (FingerMechanism.from_design(d), MotorModel.from_design(d))
-        if key not in self._closing:
-            self._closing[key] = close_against_outline(d, None)
-            _trim(self._closing, 8)
-        return self._closing[key]
+        return self._closing.get_or_make(key, lambda: close_against_outline(d, None))
 
     def preview_state(self, fraction: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Joint angles (2, 2) rad, carriage travel (2,) mm and spool angle (2,) rad at a closing fraction.
@@ -578,7 +575,7 @@ class Session:
     @property
     def last_layout(self) -> Layout | None:
         """The most recently computed layout, perhaps of an earlier design (cheap, for slider drags)."""
-        return next(reversed(self._layout.values()), None)
+        return self._layout.latest()
 
     def layout(self) -> Layout:
         """Gripper and object poses at the start of a trial, for the current design and object; cached.
@@ -589,14 +586,14 @@ class Session:
         from studio.sim.layout import start_layout
 
         key = (self._design, self._object_name, self.approach)
-        if key not in self._layout:
+
+        def make() -> Layout:
             start = start_layout(self._design, self.current_object, approach=self.approach)
             mesh = None if start.placed is None else start.placed.mesh
-            self._layout[key] = Layout(
-                _pose_mm(start.palm_position_m, start.palm_wxyz), self._object_name, mesh,
-                None if mesh is None else _pose_mm(start.object_position_m, start.object_wxyz))
-            _trim(self._layout, 16)
-        return self._layout[key]
+            return Layout(_pose_mm(start.palm_position_m, start.palm_wxyz), self._object_name, mesh,
+                          None if mesh is None else _pose_mm(start.object_position_m, start.object_wxyz))
+
+        return self._layout.get_or_make(key, make)
 
     def upload_object(self, filename: str, content: bytes) -> list[str]:
         """Import a user mesh (STL, OBJ, PLY, GLB) and select it; returns the import's messages.
@@ -815,10 +812,7 @@ class Session:
     def derived(self) -> dict[str, Any]:
         """Pulley ratio, free-closing ratio, stall forces, ejection verdict (studio.derived); cached."""
         d = self._design
-        if d not in self._derived:
-            self._derived[d] = derive(d)
-            _trim(self._derived, 8)
-        return self._derived[d]
+        return self._derived.get_or_make(d, lambda: derive(d))
 
     def printability(self, resolution: str = "draft") -> dict[str, Any]:
         """Print checks per part (cad.check): PLA mass, bed fit, watertightness; and the warnings."""
@@ -923,7 +917,3 @@ def format_readout(derived: Mapping[str, Any], printability: Mapping[str, Any]) 
 def _changed_fields(a: GripperDesign, b: GripperDesign) -> tuple[str, ...]:
     return tuple(n for n in FIELD_SPECS if getattr(a, n) != getattr(b, n))
 
-
-def _trim(cache: OrderedDict, size: int) -> None:
-    while len(cache) > size:
-        cache.popitem(last=False)

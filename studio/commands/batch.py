@@ -1,19 +1,19 @@
 """`studio batch SWEEP.toml --out DIR`: evaluate a sweep of designs into one results table.
 
 Also home of the options every batch-style command shares: `--workers N | --scheduler ADDRESS`
-(`add_runner_options`, `runner_from_args`) and the stderr progress bar (`progress_bar`).
+(`add_runner_options`, `runner_from_args`); `progress_bar` (from `studio.commands.progress`) is re-exported.
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 
 from studio.batch import load_sweep, run_sweep
 from studio.cli import add_json_option, emit
+from studio.commands.progress import progress_bar
 from studio.engine import Runner, make_runner
+
+__all__ = ["add_runner_options", "progress_bar", "register", "runner_from_args"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -40,34 +40,6 @@ def add_runner_options(parser: argparse.ArgumentParser) -> None:
 
 def runner_from_args(args: argparse.Namespace) -> Runner:
     return make_runner(workers=args.workers, scheduler=args.scheduler)
-
-
-@contextmanager
-def progress_bar(label: str, enabled: bool = True) -> Iterator[Callable[..., None]]:
-    """A rich progress bar on stderr, shown from the first update on; yields `update(done, total, **fields)`."""
-    if not enabled:
-        yield lambda done, total, **fields: None
-        return
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                   TextColumn("{task.fields[info]}"), console=Console(file=sys.stderr))
-    task = None
-
-    def update(done: int, total: int, **fields: object) -> None:
-        nonlocal task
-        if task is None:
-            bar.start()
-            task = bar.add_task(label, total=total, info="")
-        info = "  ".join(f"{k} {v}" for k, v in fields.items())
-        bar.update(task, completed=done, total=total, info=info)
-
-    try:
-        yield update
-    finally:
-        if task is not None:
-            bar.stop()
 
 
 def _batch(args: argparse.Namespace) -> int:

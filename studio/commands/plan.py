@@ -5,10 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from collections.abc import Callable
-from typing import Any
 
 from studio.cli import UsageError, add_design_options, add_json_option, design_from_args, emit
+from studio.commands.progress import progress_bar
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -56,7 +55,7 @@ def _plan(args: argparse.Namespace) -> int:
         design = design.replace(mechanism=args.mechanism)
     names = _object_names(args.objects)
     start = time.perf_counter()
-    with _ProgressBar(len(names), enabled=sys.stderr.isatty() and not args.json) as progress:
+    with progress_bar("planning", sys.stderr.isatty() and not args.json, transient=True) as progress:
         pool = build_pool(design, names, args.per_object, seed=args.seed, progress=progress)
     elapsed = time.perf_counter() - start
     saved = str(pool.save(args.out)) if args.out else None
@@ -69,8 +68,7 @@ def _plan(args: argparse.Namespace) -> int:
     if args.check_sim:
         from studio.sim.planner_check import check_planner  # pybullet only with the flag
 
-        with _ProgressBar(args.check_sim * len(names), enabled=sys.stderr.isatty() and not args.json,
-                          label="simulating") as sim_progress:
+        with progress_bar("simulating", sys.stderr.isatty() and not args.json, transient=True) as sim_progress:
             check = check_planner(design, names, grasps_per_object=args.check_sim, seed=args.seed,
                                   planned_per_object=args.per_object, progress=sim_progress)
         data["sim_check"] = check.to_dict()
@@ -95,34 +93,3 @@ def _format(data: dict) -> str:
     if data["out"]:
         lines.append(f"pool saved to {data['out']}")
     return "\n".join(lines)
-
-
-class _ProgressBar:
-    """A rich progress bar on stderr when enabled, else a silent no-op; yields `progress(done, total)`."""
-
-    def __init__(self, total: int, enabled: bool, label: str = "planning") -> None:
-        self.label = label
-        self.total = total
-        self.enabled = enabled
-        self._bar: Any = None
-        self._task: Any = None
-
-    def __enter__(self) -> Callable[[int, int], None]:
-        if self.enabled:
-            from rich.console import Console
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-            self._bar = Progress(TextColumn(self.label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                                 console=Console(file=sys.stderr), transient=True)
-            self._bar.start()
-            self._task = self._bar.add_task("plan", total=self.total)
-
-        def progress(done: int, total: int) -> None:
-            if self._bar is not None and self._task is not None:
-                self._bar.update(self._task, completed=done, total=total)
-
-        return progress
-
-    def __exit__(self, *exc: object) -> None:
-        if self._bar is not None:
-            self._bar.stop()

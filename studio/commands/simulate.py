@@ -7,6 +7,7 @@ import sys
 from typing import Any
 
 from studio.cli import add_design_options, add_json_option, design_from_args, emit
+from studio.commands.progress import progress_bar
 from studio.design import MECHANISMS
 
 
@@ -49,8 +50,10 @@ def _simulate(args: argparse.Namespace) -> int:
     design = design_from_args(args)
     obj = object_from_args(args)
     show_bar = not args.json and sys.stderr.isatty()
-    with _bar(f"{args.trial} {getattr(obj, 'name', 'object')}", show_bar) as update:
-        traj = run_trial(design, obj, args.trial, mechanism=args.mechanism, seed=args.seed, progress=update,
+    label = f"{args.trial} {getattr(obj, 'name', 'object')}"
+    with progress_bar(label, show_bar, transient=True, counts=False) as update:
+        traj = run_trial(design, obj, args.trial, mechanism=args.mechanism, seed=args.seed,
+                         progress=(lambda fraction: update(fraction, 1.0)) if show_bar else None,
                          approach=args.approach)
     data = traj.summary()
     if args.out:
@@ -60,29 +63,3 @@ def _simulate(args: argparse.Namespace) -> int:
              f"  {traj.reason}\n  {m}" + (f"\n  saved {data['file']}" if args.out else ""))
     emit(args, data, human)
     return 0
-
-
-class _NoBar:
-    def __enter__(self) -> Any:
-        return None
-
-    def __exit__(self, *exc: object) -> None:
-        return None
-
-
-def _bar(label: str, enabled: bool) -> Any:
-    if not enabled:
-        return _NoBar()
-    from contextlib import contextmanager
-
-    from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-    @contextmanager
-    def bar() -> Any:
-        with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                      TimeElapsedColumn(), console=Console(file=sys.stderr), transient=True) as prog:
-            task = prog.add_task(label, total=1.0)
-            yield lambda frac: prog.update(task, completed=frac)
-
-    return bar()

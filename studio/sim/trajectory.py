@@ -18,6 +18,7 @@ import numpy as np
 
 from studio.design import write_atomic
 from studio.errors import SimulationError
+from studio.jsonable import json_default
 
 #: Outcomes a trial can report.
 OUTCOMES = ("held", "caged", "ejected", "missed", "dropped", "placed", "not_placed")
@@ -123,7 +124,7 @@ class Trajectory:
                   "reason": self.reason, "metrics": self.metrics, "metadata": self.metadata}
         arrays = {name: getattr(self, name) for name in _ARRAY_FIELDS}
         buf = io.BytesIO()
-        np.savez_compressed(buf, header=np.array(json.dumps(header, default=_json_default)), **arrays)
+        np.savez_compressed(buf, header=np.array(json.dumps(header, default=json_default)), **arrays)
         return write_atomic(path, buf.getvalue())
 
     @classmethod
@@ -152,13 +153,3 @@ class Trajectory:
             elif a != b:
                 return False
         return True
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, tuple | set):
-        return list(obj)
-    return str(obj)

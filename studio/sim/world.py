@@ -10,7 +10,7 @@ it directly.
 from __future__ import annotations
 
 import contextlib
-import math
+import itertools
 import os
 import sys
 import tempfile
@@ -23,12 +23,14 @@ import numpy as np
 import pybullet as pb
 import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
+from scipy.spatial.transform import Rotation
 
+from studio.cache import BoundedCache
 from studio.design import GripperDesign
 from studio.errors import SimulationError
 
 #: Physics rate. The default tendon force is tens of N (40 N driver limit, 150 N motor stall):
-#: at 240 Hz such forces push joints through their stops and fling objects (notes §1.3, §7);
+#: at 240 Hz such forces push joints through their stops and fling objects (docs/physics.md, the simulation recipe);
 #: at 1 kHz the stiff tendon (50 N/mm, ~0.8 N·m/rad at the proximal joint) keeps ω·dt ≈ 0.25.
 TIME_STEP_S = 1.0 / 1000.0
 SOLVER_ITERATIONS = 50
@@ -49,7 +51,8 @@ FINGER_JOINTS = ("proximal_joint", "distal_joint")
 #: A point or vector: any sequence of floats or a numpy array.
 Vec = Sequence[float] | np.ndarray
 
-_URDF_CACHE: dict[tuple[Any, ...], Path] = {}
+_URDF_CACHE: BoundedCache[tuple[Any, ...], Path] = BoundedCache(32)
+_URDF_NUMBERS = itertools.count()
 _URDF_DIR: Path | None = None
 
 
@@ -74,9 +77,9 @@ def gripper_urdf(design: GripperDesign, resolution: str = "draft") -> Path:
         raise SimulationError(f"the gripper URDF cannot be built: cad.urdf is missing ({exc})") from None
     if _URDF_DIR is None:
         _URDF_DIR = Path(tempfile.mkdtemp(prefix="studio_sim_urdf_"))
-    out = _URDF_DIR / f"design_{len(_URDF_CACHE)}"
+    out = _URDF_DIR / f"design_{next(_URDF_NUMBERS)}"
     path = Path(write_urdf_package(design, out, resolution=resolution))
-    _URDF_CACHE[key] = path
+    _URDF_CACHE.put(key, path)
     return path
 
 
@@ -122,7 +125,7 @@ class World:
         c.setPhysicsEngineParameter(fixedTimeStep=self.time_step_s, numSolverIterations=self.solver_iterations,
                                     deterministicOverlappingPairs=1)
         c.setGravity(0, 0, -GRAVITY_M_S2)
-        # A true plane: notes §7 measured a lying cylinder rolling by itself on plane.urdf (a box).
+        # A true plane: a lying cylinder rolled by itself on plane.urdf (a box); docs/physics.md.
         plane = c.createCollisionShape(pb.GEOM_PLANE)
         self.table_id = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=plane)
         c.changeDynamics(self.table_id, -1, lateralFriction=NEUTRAL_FRICTION, spinningFriction=SPINNING_FRICTION,
@@ -182,7 +185,7 @@ class World:
         evals, evecs = np.linalg.eigh(0.5 * (inertia + inertia.T))
         if np.linalg.det(evecs) < 0:
             evecs[:, 2] *= -1
-        principal_xyzw = _matrix_to_xyzw(evecs)
+        principal_xyzw = [float(v) for v in Rotation.from_matrix(evecs).as_quat(canonical=True)]
         if not np.all(np.isfinite(evals)) or evals.min() <= 0 or mass_kg <= 0:
             raise SimulationError(f"the object's mass {mass_kg} kg or inertia {evals} kg m² is not positive")
         body = c.createMultiBody(baseMass=float(mass_kg), baseCollisionShapeIndex=col,
@@ -264,7 +267,7 @@ class World:
         return joints, links, limits
 
     def disable_motors(self, body: int, joints: Sequence[int]) -> None:
-        """Switch off pybullet's default velocity motors so that torque control acts (notes §1.1)."""
+        """Switch off pybullet's default velocity motors so that torque control acts (docs/physics.md)."""
         self.client.setJointMotorControlArray(body, list(joints), pb.VELOCITY_CONTROL,
                                               forces=[0.0] * len(joints))
 
@@ -338,25 +341,3 @@ def _hull_faces(points: np.ndarray) -> np.ndarray:
         return np.asarray(ConvexHull(points).simplices)
     except Exception as exc:  # qhull: flat or degenerate piece
         raise SimulationError(f"an object collision piece is degenerate (flat or too few points): {exc}") from None
-
-
-def _matrix_to_xyzw(m: np.ndarray) -> tuple[float, float, float, float]:
-    """Rotation matrix (columns = body axes) to an xyzw quaternion."""
-    t = float(np.trace(m))
-    if t > 0:
-        s = math.sqrt(t + 1.0) * 2
-        w, x = 0.25 * s, (m[2, 1] - m[1, 2]) / s
-        y, z = (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2
-        w, x = (m[2, 1] - m[1, 2]) / s, 0.25 * s
-        y, z = (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s
-    elif m[1, 1] > m[2, 2]:
-        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2
-        w, x = (m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s
-        y, z = 0.25 * s, (m[1, 2] + m[2, 1]) / s
-    else:
-        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
-        w, x = (m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s
-        y, z = (m[1, 2] + m[2, 1]) / s, 0.25 * s
-    return (float(x), float(y), float(z), float(w))
