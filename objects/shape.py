@@ -22,7 +22,7 @@ import trimesh
 from studio.errors import ObjectError
 
 #: Facets around a revolved or lofted outline: a lying can rests on a facet instead of rolling (a
-#: smooth-looking 64-gon; see notes/simulation.md §7 on lying cylinders), at a modest triangle count.
+#: smooth-looking 64-gon; see docs/physics.md, the simulation recipe, on lying cylinders), at a modest triangle count.
 DEFAULT_SEGMENTS = 64
 #: Points per quarter arc in profiles and rounded corners.
 DEFAULT_ARC_STEPS = 8

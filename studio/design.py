@@ -191,7 +191,7 @@ class GripperDesign:
     motor_rating_side: str = _choice(
         "motor_shaft", MOTOR_RATING_SIDES, "Ratings belong to", "Motor & tendon",
         "motor_shaft: torque and speed are the motor's, the gearbox multiplies torque by ratio*efficiency "
-        "and divides speed (the self-consistent reading, simulation notes §6); output_shaft: the figures "
+        "and divides speed (the self-consistent reading, docs/physics.md); output_shaft: the figures "
         "are at the spool already")
     motor_mass_g: float = _num(50.0, 5.0, 500.0, 1.0, "Motor mass [g]", "Motor & tendon", "paper: 50 g")
     motor_stall_current_a: float = _num(

@@ -1,4 +1,4 @@
-"""The import graph holds DESIGN.md's dependency direction and keeps each heavy dependency in one place."""
+"""The import graph holds the direction of docs/architecture.md and keeps each heavy dependency in one place."""
 
 from __future__ import annotations
 

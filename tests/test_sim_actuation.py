@@ -25,7 +25,7 @@ def test_motor_winding_against_blocked_joints_stops_at_the_driver_force_limit(me
     forces = _wind_against_blocked_joints(drive, 4.0)
     assert forces[-1] == pytest.approx(drive.max_force_n, rel=1e-3)
     assert abs(drive.state.speed_rad_s) < 1e-4
-    # the tension rises to the limit without ringing beyond it (notes §7: no chattering motor line)
+    # the tension rises to the limit without ringing beyond it (docs/physics.md: no chattering motor line)
     assert max(forces) < drive.max_force_n * 1.02
     assert min(np.diff(forces[len(forces) // 2:])) > -1e-3
 

@@ -1,7 +1,7 @@
 """Object-slicing grasp planner: slices -> planar closings -> 3-D grasps with quality (mm, object frame).
 
 A reconstruction of the paper's planner (its ref. [18], arXiv 1907.09142, "A novel object
-slicing based grasp planner ...", whose full text could not be read; notes/anchors.md §1 and §8).
+slicing based grasp planner ...", whose full text could not be read; docs/planner.md).
 What is reconstructed, step by step:
 
 1. Slice the object along its three principal axes of inertia with parallel planes
@@ -12,7 +12,7 @@ What is reconstructed, step by step:
    (distance from the palm face to the outline) and a lateral offset of the outline's centre from
    the palm centre. The gripper's joint axes (y) are the slice normal.
 4. Close both fingers in the plane with the design's mechanism and closing law against the
-   outline (`studio.grasp.closing`, the batched form of `studio.planar.close_against_outline`):
+   outline (`studio.grasp.closing`, the one closing solver, which the preview also uses):
    contact points and inward normals on the outline, joint angles and their history.
 5. Lift to 3-D (gripper pose `object_T_gripper`, contacts in the object frame, each at the
    out-of-plane depth of the cross-section it lies on) and reject candidates whose fingers

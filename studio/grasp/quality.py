@@ -5,7 +5,7 @@ atan(μ) with unit normal force; the edge wrench is w = (f, λ·(d × f)) with d
 the torque origin (the object's centre of mass) and λ = 1 / max_radius (GraspIt!'s
 `maxRadius`, the largest centre-to-vertex distance), so torques are dimensionless like the forces.
 The grasp wrench space (GWS) is the convex hull of all edge wrenches (qhull 'QJ', which agrees
-with the default options to 1e-9 and is 2.5x faster, notes/simulation.md §4).
+with the default options to 1e-9 and is 2.5x faster, docs/quality.md).
 
 Reported per grasp: the hull volume, the epsilon (Ferrari-Canny L1) radius, force closure and a
 reason. Conventions, stated once:
@@ -35,7 +35,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 #: Friction-pyramid sides (paper: m = 8; GraspIt! PointContact).
 NUM_FRICTION_EDGES = 8
-#: Origin strictly inside the hull: max facet offset below -FORCE_CLOSURE_TOL (notes §4: with this
+#: Origin strictly inside the hull: max facet offset below -FORCE_CLOSURE_TOL (docs/quality.md: with this
 #: tolerance the 'QJ' and default-option force-closure verdicts agree on all 760 test grasps).
 FORCE_CLOSURE_TOL = 1e-9
 #: Singular values of the centred wrench matrix below this fraction of the largest count as zero.

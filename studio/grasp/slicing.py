@@ -1,7 +1,7 @@
 """Parallel-plane slices of an object mesh along its principal axes (mm, object frame, z up).
 
 Step 1-2 of the object-slicing planner (a reconstruction of the paper's ref. [18], arXiv
-1907.09142, whose text could not be read; notes/anchors.md §1): the mesh is cut by planes normal
+1907.09142, whose text could not be read; docs/planner.md): the mesh is cut by planes normal
 to each principal axis of inertia through the centre of mass, spaced `spacing_mm` apart.
 
 A finger is a slab of the link width, not a line, so each slice's outline is the union of the

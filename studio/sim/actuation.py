@@ -4,8 +4,8 @@ The motor winds tendon on its spool; the spool angle and speed are state, integr
 step from the motor's torque-speed line (clipped at the driver's current limit) minus the tendon
 load. The tendon is the mechanism model's stiff elastic network (`FingerMechanism.branch_tensions`),
 so its tension comes from the winding minus the take-up of the joints and the motor stops by
-itself when the tension reaches stall (notes §7: a speed-commanded motor against a stiff tendon
-chatters; this formulation does not). Inputs are joint angles [rad] and speeds [rad/s]; outputs
+itself when the tension reaches stall (docs/physics.md: a speed-commanded motor against a stiff
+tendon chatters; this formulation does not). Inputs are joint angles [rad] and speeds [rad/s]; outputs
 are joint torques [N·m]. Internally the mechanism's mm / N·mm units are used.
 """
 
