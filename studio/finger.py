@@ -84,18 +84,6 @@ class FingerGeometry:
         (j1, _, _, _), (j2, d2, _, l2) = self.link_frames(q)
         return j1, j2, j2 + l2 * d2
 
-    def link_corners(self, q: np.ndarray) -> list[np.ndarray]:
-        """The rectangle (…, 4, 2) of each moving link, for drawing and collision checks."""
-        return [link_corners(f, self.thickness_mm / 2) for f in self.link_frames(q)]
-
-
-def points_in_link(points: np.ndarray, start: np.ndarray, d: np.ndarray, n: np.ndarray, length: float,
-                   thickness: float) -> np.ndarray:
-    """Boolean mask (K, P) of outline points inside link rectangles given per step (K, 2) frames."""
-    rel = points[None, :, :] - start[:, None, :]
-    along = np.einsum("kpi,ki->kp", rel, d)
-    across = np.einsum("kpi,ki->kp", rel, n)
-    return (along >= 0.0) & (along <= length) & (np.abs(across) <= thickness / 2)
 
 
 def rectangles_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:

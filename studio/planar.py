@@ -20,7 +20,6 @@ from studio.finger import (
     FingerGeometry,
     circle_outline,
     fingers_interfere,
-    points_in_link,
     resample_outline,
 )
 from studio.grasp.closing import END_REASONS, close_outlines
@@ -29,7 +28,7 @@ from studio.mechanism import FingerMechanism, MotorModel, predict_ejection
 __all__ = [
     "FINGER_SIDES", "LINKS", "REFERENCE_OBJECT", "EjectionVerdict", "FingerGeometry", "PlanarClosing",
     "PlanarContact", "ReferenceCylinder", "circle_outline", "close_against_outline", "ejection_verdict",
-    "fingers_interfere", "points_in_link", "resample_outline",
+    "fingers_interfere", "resample_outline",
 ]
 
 

@@ -107,7 +107,7 @@ def _model_cached(design: GripperDesign, mechanism: str) -> ClosingModel:
     travel = np.linspace(0.0, u_end, NUM_PATH_SAMPLES)
     q = np.array([mech.close(float(u)).q_rad for u in travel])
     q = np.maximum.accumulate(q, axis=0)  # the closing law is monotone; guard round-off
-    q1s = np.linspace(0.0, mech.q_max_rad[0], NUM_REACH_SAMPLES)
+    q1s = np.linspace(mech.q_min_rad[0], mech.q_max_rad[0], NUM_REACH_SAMPLES)
     q2s = []
     for q1 in q1s:
         u = last_ok((True, False), (float(q1), 0.0))

@@ -22,7 +22,7 @@ import shapely
 import trimesh
 from shapely.geometry import MultiPolygon, Polygon
 
-from studio.planar import resample_outline
+from studio.finger import resample_outline
 
 #: Distance between parallel slicing planes.
 SLICE_SPACING_MM = 8.0
