@@ -13,7 +13,7 @@ without notice. Importing this module loads the whole studio, pybullet included.
 
 from __future__ import annotations
 
-from cad.export import FORMATS, export_3mf_bytes, export_all, export_stl_bytes, export_zip_bytes
+from cad.export import FORMATS, export_3mf_plates, export_all, export_stl_bytes, export_zip_bytes
 from cad.part import PART_NAMES, build_parts
 from objects.importer import import_mesh
 from objects.library import get_object, list_objects, object_names
@@ -44,7 +44,7 @@ __all__ = [
     # the design
     "FIELD_SPECS", "MECHANISMS", "GripperDesign", "load_design", "derive",
     # printable parts and exports
-    "FORMATS", "PART_NAMES", "build_parts", "export_3mf_bytes", "export_all", "export_stl_bytes",
+    "FORMATS", "PART_NAMES", "build_parts", "export_3mf_plates", "export_all", "export_stl_bytes",
     "export_zip_bytes",
     # objects
     "get_object", "import_mesh", "list_objects", "object_names",
