@@ -77,3 +77,24 @@ def test_an_unknown_name_is_refused_by_the_planner_and_the_pool_before_any_work(
     with pytest.raises(DesignError) as excinfo:
         build_pool(GripperDesign(), [too_big], per_object=1, mechanism=MISSPELT)
     _check_names_the_choices(excinfo)
+
+
+def test_a_network_added_as_one_class_is_found_by_name_and_closes_in_the_one_solver():
+    from studio.mechanisms import base
+    from studio.mechanisms.differential import DifferentialNetwork
+
+    class ThirdsLine(DifferentialNetwork):  # a made-up network: the line takes up a third of each arc
+        name = "thirds_line_for_test"
+        share = 1.0 / 3.0
+
+    try:
+        m = FingerMechanism.from_design(GripperDesign(), "thirds_line_for_test")
+        assert isinstance(m, ThirdsLine)
+        assert m.tendon_travel_mm(np.array([0.3, 0.3])) == pytest.approx((m.r1_mm + m.r2_mm) * 0.1)
+        closing = close_against_outline(GripperDesign(), circle_outline(32.5, (0.0, 34.5)),
+                                        mechanism="thirds_line_for_test")
+        assert closing.contact_links() == {(0, "proximal"), (0, "distal"), (1, "proximal"), (1, "distal")}
+    finally:
+        del base._REGISTRY["thirds_line_for_test"]
+    with pytest.raises(DesignError):
+        network_class("thirds_line_for_test")
