@@ -1,8 +1,9 @@
-"""Batched quasi-static closing of both fingers against many 2-D outlines (mm, rad; gripper x-z plane).
+"""The one quasi-static closing solver: both fingers against many 2-D outlines (mm, rad; x-z plane).
 
-The same model as `studio.planar.close_against_outline` (same frame, link rectangles of the
-design's thickness, the mechanism's closing law `FingerMechanism.close`, the motor's force limit),
-organised for the planner, which closes thousands of candidate outlines per design:
+Frame and links from `studio.finger` (link rectangles of the design's thickness), the mechanism's
+closing law `FingerMechanism.close`, the motor's force limit. The planner closes thousands of
+candidate outlines per design with it; the preview and `design show` close one
+(`studio.planar.close_against_outline`). It is organised for the many:
 
 * The free closing path q(u) is the same for every outline: it is sampled once per design from the
   closing law (`ClosingModel`), and so is the distal angle a finger reaches once its proximal link
