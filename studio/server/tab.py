@@ -22,12 +22,14 @@ import viser
 from studio.design import GripperDesign
 from studio.errors import DesignError, JobCancelledError, StudioError
 from studio.server.identity import give_new_tab_id, new_tab_id, read_tab_id
+from studio.server.outbox import STUCK_S, Outbox
 from studio.server.panels import build_design_panels, sync_panels
 from studio.server.player import Player
 from studio.server.plots import TrajectoryPlots
 from studio.server.replay import replay_html
 from studio.server.scene import StudioView
-from studio.server.worker import SessionWorker
+from studio.server.upload import UploadGuard
+from studio.server.worker import FairGate, SessionWorker
 from studio.session import (
     MAX_UPLOAD_BYTES,
     TRIALS,
@@ -47,6 +49,8 @@ SETTLE_S = 0.3
 
 NoteColor = Literal["blue", "green", "red", "yellow", "gray"]
 NO_OBJECT = "(no object)"
+#: A design file is a few KB of TOML or JSON.
+MAX_DESIGN_FILE_BYTES = 1024 * 1024
 
 
 def help_text() -> str:
@@ -66,6 +70,10 @@ class TabConfig:
     initial_design: GripperDesign | None = None
     #: Called when a tab takes its slot: any other tab holding that slot must take a new one.
     claim_slot: Callable[[str, StudioTab], None] = lambda _slot, _tab: None
+    #: the turns of all tabs' interactive jobs (None: every tab's worker runs whenever it likes)
+    gate: FairGate | None = None
+    #: a client whose queued messages are not taken for this long is disconnected (studio.server.outbox)
+    stuck_s: float = STUCK_S
 
     def start_design(self) -> tuple[GripperDesign, str | None]:
         """The design a new tab starts from, and a notice when the autosave could not be read."""
@@ -75,6 +83,10 @@ class TabConfig:
             return self.store.load_latest_autosave() or GripperDesign(), None
         except StudioError as exc:
             return GripperDesign(), f"the autosaved design could not be restored: {exc}"
+
+
+#: The short jobs that take turns in the FairGate (edits, previews and the rebuilds after them).
+INTERACTIVE_JOBS = ("edit", "settle", "preview", "rebuild", "readout", "history", "object", "grasp")
 
 
 @dataclass
@@ -111,15 +123,18 @@ class StudioTab:
         self.session = Session(start, store=config.store, autosave=False, slot=new_tab_id())
         if notice:
             self.session.notices.append(notice)
-        self.worker = SessionWorker(f"studio-tab-{client.client_id}", self._on_job_error)
+        self.outbox = Outbox(client)
+        self.worker = SessionWorker(f"studio-tab-{client.client_id}", self._on_job_error, config.gate,
+                                    INTERACTIVE_JOBS, pace=lambda: self.outbox.wait_sent(config.stuck_s))
         self._lock = threading.Lock()
         self._pending: dict[str, Any] = {}
         self._pending_since: float | None = None
-        self._settle_timer: threading.Timer | None = None
         self._closed = False
         self._cancel = threading.Event()
         self._grasp_mode = False
         self.view = StudioView(client.scene)
+        self.uploads = UploadGuard(client, lambda name, why: self.notify("Upload refused", f"{name}: {why}",
+                                                                         color="red"))
         self._build_gui()
         #: Set once the browser tab's id (its autosave slot) is known and its design restored.
         self.identified = threading.Event()
@@ -201,6 +216,7 @@ class StudioTab:
                 "Upload object mesh", icon=viser.Icon.UPLOAD, mime_type=".stl,.obj,.ply,.glb",
                 hint=f"STL, OBJ, PLY or GLB up to {self.config.max_upload_bytes // (1024 * 1024)} MB")
             self.object_upload.on_upload(self._on_object_upload)
+            self.uploads.limit(self.object_upload, self.config.max_upload_bytes)
             self.approach: Any = gui.add_dropdown("Approach", ("top", "side"), initial_value=self.session.approach,
                                                   hint="top: pointing down (tall objects lie on their side); "
                                                   "side: horizontal, the object standing")
@@ -243,7 +259,8 @@ class StudioTab:
             load = gui.add_button("Load design", icon=viser.Icon.FOLDER_OPEN)
             load.on_click(lambda _e: self._submit("load", self._load_named))
             up = gui.add_upload_button("Open design file", icon=viser.Icon.UPLOAD, mime_type=".toml,.json")
-            up.on_upload(lambda _e: self._submit("open", lambda: self._open_design_file(up.value)))
+            up.on_upload(self._on_design_upload)
+            self.uploads.limit(up, MAX_DESIGN_FILE_BYTES)
 
     # ------------------------------------------------------------ events (viser threads)
 
@@ -256,20 +273,12 @@ class StudioTab:
             self._pending[name] = handle.value
             if self._pending_since is None:
                 self._pending_since = time.perf_counter()
-        self.worker.discard("settle")
         self._submit("edit", self._apply_pending)
         self._arm_settle()
 
     def _arm_settle(self) -> None:
-        with self._lock:
-            if self._settle_timer is not None:
-                self._settle_timer.cancel()
-            if self._closed:
-                return
-            t = threading.Timer(self.config.settle_s, lambda: self._submit("settle", self._settle))
-            t.daemon = True
-            self._settle_timer = t
-            t.start()
+        if not self._closed:
+            self.worker.submit_after("settle", self._settle, self.config.settle_s)
 
     # ------------------------------------------------------------ jobs (worker thread)
 
@@ -359,7 +368,7 @@ class StudioTab:
         self._grasp_mode = False
 
     def _on_object_upload(self, event: Any) -> None:
-        upload = event.target.value
+        upload = UploadGuard.release(event.target)
         if len(upload.content) > self.config.max_upload_bytes:
             self.notify("Upload refused", f"{upload.name}: {len(upload.content) / 1e6:.1f} MB is over the "
                         f"{self.config.max_upload_bytes / 1e6:.0f} MB limit", color="red")
@@ -562,8 +571,12 @@ class StudioTab:
         self._after_design_change(self.session.load_named(name), "Load")
         self.notify("Design loaded", f"loaded {name!r}", color="green")
 
+    def _on_design_upload(self, event: Any) -> None:
+        upload = UploadGuard.release(event.target)
+        self._submit("open", lambda: self._open_design_file(upload))
+
     def _open_design_file(self, upload: viser.UploadedFile) -> None:
-        if len(upload.content) > 1024 * 1024:
+        if len(upload.content) > MAX_DESIGN_FILE_BYTES:
             raise StudioError(f"{upload.name}: a design file over 1 MB is not a design file")
         fmt = "json" if Path(upload.name).suffix.lower() == ".json" else "toml"
         change = self.session.load_design_text(upload.content.decode("utf-8", errors="replace"), fmt)
@@ -604,8 +617,6 @@ class StudioTab:
         """Stop the worker, the player and timers (the tab's client handle is already gone)."""
         with self._lock:
             self._closed = True
-            if self._settle_timer is not None:
-                self._settle_timer.cancel()
         self._cancel.set()
         self.player.close()
         self.worker.close()

@@ -11,24 +11,24 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import os
-import sys
 import tempfile
-import threading
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pybullet as pb
-import pybullet_data
-from pybullet_utils.bullet_client import BulletClient
 from scipy.spatial.transform import Rotation
 
 from cad.urdf import cached_urdf_package
 from studio.design import GripperDesign
 from studio.errors import SimulationError
+from studio.sim.stdio import quiet_c_output
+
+with quiet_c_output():  # pybullet prints a build-time banner (on stderr) on import
+    import pybullet as pb
+    import pybullet_data
+    from pybullet_utils.bullet_client import BulletClient
 
 #: Physics rate. The default tendon force is tens of N (40 N driver limit, 150 N motor stall):
 #: at 240 Hz such forces push joints through their stops and fling objects (docs/physics.md, the simulation recipe);
@@ -81,35 +81,6 @@ def _gripper_urdf(design: GripperDesign, resolution: str) -> Path:
     return path
 
 
-#: One redirection of the process's stdout at a time: two threads that each saved and restored fd 1
-#: could restore each other's /dev/null (stdout lost for good) or let a connect print between them.
-_STDOUT_LOCK = threading.Lock()
-
-
-@contextlib.contextmanager
-def quiet_stdout() -> Iterator[None]:
-    """Silence pybullet's C-level "argv[0]=" line on connect, so that `--json` output stays JSON.
-
-    The C library writes to file descriptor 1 whatever Python's `sys.stdout` is, so fd 1 itself is
-    pointed at /dev/null, under a process-wide lock (the server connects from several threads).
-    """
-    with _STDOUT_LOCK:
-        with contextlib.suppress(AttributeError, OSError, ValueError):
-            sys.stdout.flush()
-        try:
-            saved = os.dup(1)
-        except OSError:  # no fd 1 at all: nothing to protect
-            yield
-            return
-        try:
-            with open(os.devnull, "w") as null:
-                os.dup2(null.fileno(), 1)
-                yield
-        finally:
-            os.dup2(saved, 1)
-            os.close(saved)
-
-
 @dataclass(frozen=True)
 class BodyPose:
     position_m: np.ndarray  # (3,)
@@ -127,7 +98,7 @@ class World:
     def __init__(self, time_step_s: float = TIME_STEP_S, solver_iterations: int = SOLVER_ITERATIONS) -> None:
         self.time_step_s = float(time_step_s)
         self.solver_iterations = int(solver_iterations)
-        with quiet_stdout():
+        with quiet_c_output():
             self.client = BulletClient(connection_mode=pb.DIRECT)
         c = self.client
         c.setPhysicsEngineParameter(fixedTimeStep=self.time_step_s, numSolverIterations=self.solver_iterations,
