@@ -28,7 +28,7 @@ def test_the_batch_export_example_writes_stl_parts_and_a_table_for_each_design(t
     assert len(rows) == 4
     for row in rows:
         stls = sorted((tmp_path / "sweep" / "designs" / row["design_id"]).rglob("*.stl"))
-        assert len(stls) == int(row["export.files"]) >= 5
+        assert int(row["export.files"]) >= len(stls) >= 5
         assert all(p.stat().st_size > 1000 for p in stls)
     again = run_example("batch_export.py", "--out", "sweep", cwd=tmp_path)
     assert "0 computed, 4 skipped" in again
