@@ -23,10 +23,11 @@ import tomli_w
 
 from studio.errors import DesignError, quote
 from studio.files import FileError, read_regular_file, write_atomic
+from studio.mechanisms import network_names
 
 SCHEMA_VERSION = 1
 
-MECHANISMS: tuple[str, ...] = ("movable_pulley", "sequential", "coupled", "spring_tendon")
+MECHANISMS: tuple[str, ...] = network_names()
 MOTOR_RATING_SIDES: tuple[str, ...] = ("motor_shaft", "output_shaft")
 
 #: Panel groups, in the order the studio shows them.
@@ -191,7 +192,7 @@ class GripperDesign:
     motor_rating_side: str = _choice(
         "motor_shaft", MOTOR_RATING_SIDES, "Ratings belong to", "Motor & tendon",
         "motor_shaft: torque and speed are the motor's, the gearbox multiplies torque by ratio*efficiency "
-        "and divides speed (the self-consistent reading, simulation notes §6); output_shaft: the figures "
+        "and divides speed (the self-consistent reading, docs/physics.md); output_shaft: the figures "
         "are at the spool already")
     motor_mass_g: float = _num(50.0, 5.0, 500.0, 1.0, "Motor mass [g]", "Motor & tendon", "paper: 50 g")
     motor_stall_current_a: float = _num(

@@ -23,8 +23,8 @@ import numpy as np
 
 from studio.design import GripperDesign
 from studio.errors import StudioError
+from studio.finger import FingerGeometry, geometries_interfere
 from studio.mechanism import FingerMechanism, MotorModel
-from studio.planar import FingerGeometry, geometries_interfere
 from studio.sensors import HallEncoder
 
 #: What the estimator can say about a grasp.

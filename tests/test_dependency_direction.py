@@ -1,4 +1,4 @@
-"""The import graph holds DESIGN.md's dependency direction and keeps each heavy dependency in one place."""
+"""The import graph holds the direction of docs/architecture.md and keeps each heavy dependency in one place."""
 
 from __future__ import annotations
 
@@ -40,8 +40,8 @@ HEAVY = {
     "distributed": ("studio/engine.py",),
 }
 
-PURE = ("cad/", "objects/", "studio/mechanism.py", "studio/grasp/", "studio/design.py", "studio/planar.py",
-        "studio/sensors.py", "studio/sensing.py", "studio/firmware.py")
+PURE = ("cad/", "objects/", "studio/mechanism.py", "studio/mechanisms/", "studio/finger.py", "studio/grasp/",
+        "studio/design.py", "studio/planar.py", "studio/sensors.py", "studio/sensing.py", "studio/firmware.py")
 FORBIDDEN_FOR_PURE = ("studio.sim", "studio.server", "studio.cli", "studio.commands", "studio.session")
 
 

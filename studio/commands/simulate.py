@@ -8,6 +8,7 @@ from typing import Any
 
 from objects.importer import UNITS_TO_MM
 from studio.cli import add_design_options, add_json_option, design_from_args, emit, output_path, seed_value
+from studio.commands.progress import progress_bar
 from studio.design import MECHANISMS
 from studio.files import prepare_output_file
 
@@ -55,8 +56,10 @@ def _simulate(args: argparse.Namespace) -> int:
     from studio.sim.trial import run_trial
 
     show_bar = not args.json and sys.stderr.isatty()
-    with _bar(f"{args.trial} {getattr(obj, 'name', 'object')}", show_bar) as update:
-        traj = run_trial(design, obj, args.trial, mechanism=args.mechanism, seed=args.seed, progress=update,
+    label = f"{args.trial} {getattr(obj, 'name', 'object')}"
+    with progress_bar(label, show_bar, transient=True, counts=False) as update:
+        traj = run_trial(design, obj, args.trial, mechanism=args.mechanism, seed=args.seed,
+                         progress=(lambda fraction: update(fraction, 1.0)) if show_bar else None,
                          approach=args.approach)
     data = traj.summary()
     data["estimator"] = _estimator_verdict(traj)
@@ -80,27 +83,3 @@ def _estimator_verdict(traj: Any) -> dict[str, Any] | None:
     return verdict_beside_truth(traj)
 
 
-class _NoBar:
-    def __enter__(self) -> Any:
-        return None
-
-    def __exit__(self, *exc: object) -> None:
-        return None
-
-
-def _bar(label: str, enabled: bool) -> Any:
-    if not enabled:
-        return _NoBar()
-    from contextlib import contextmanager
-
-    from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-    @contextmanager
-    def bar() -> Any:
-        with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                      TimeElapsedColumn(), console=Console(file=sys.stderr), transient=True) as prog:
-            task = prog.add_task(label, total=1.0)
-            yield lambda frac: prog.update(task, completed=frac)
-
-    return bar()
