@@ -14,20 +14,21 @@ import trimesh
 
 from cad.bom import bill_of_materials, bom_csv, bom_markdown
 from cad.check import PART_COUNTS, check_parts, format_checks, stl_bytes
+from cad.mjcf import mjcf_package_files
 from cad.part import PART_NAMES, build_part, build_parts
 from cad.primitive import rot_z, translation
 from cad.urdf import urdf_package_files
 from studio.design import GripperDesign, design_to_text, write_atomic
 from studio.errors import GeometryError
 
-FORMATS: tuple[str, ...] = ("stl", "3mf", "urdf", "zip")
+FORMATS: tuple[str, ...] = ("stl", "3mf", "urdf", "mjcf", "zip")
 PLATE_GAP_MM = 6.0
 
 
 @dataclass(frozen=True)
 class WrittenFile:
     path: Path
-    kind: str  # "stl", "3mf", "urdf", "urdf-mesh", "zip"
+    kind: str  # "stl", "3mf", "urdf", "urdf-mesh", "mjcf", "mjcf-mesh", "zip"
     size_bytes: int
     part: str | None = None
 
@@ -87,9 +88,14 @@ def export_urdf_files(design: GripperDesign, resolution: str = "draft") -> dict[
     return urdf_package_files(design, resolution)
 
 
+def export_mjcf_files(design: GripperDesign, resolution: str = "draft") -> dict[str, bytes]:
+    """The MJCF (MuJoCo) package as relative path -> bytes (gripper.xml, meshes/*.stl)."""
+    return mjcf_package_files(design, resolution)
+
+
 def export_zip_bytes(design: GripperDesign, resolution: str = "print") -> bytes:
-    """Everything in one zip: STLs, the 3MF plate, the URDF package, the BOM (CSV, Markdown),
-    the print checks and the design file (TOML)."""
+    """Everything in one zip: STLs, the 3MF plate, the URDF and MJCF packages, the BOM (CSV,
+    Markdown), the print checks and the design file (TOML)."""
     buf = io.BytesIO()
     items = bill_of_materials(design)
     with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as z:
@@ -98,6 +104,8 @@ def export_zip_bytes(design: GripperDesign, resolution: str = "print") -> bytes:
         z.writestr("gripper_plate.3mf", export_3mf_bytes(design, resolution))
         for rel, data in export_urdf_files(design, resolution).items():
             z.writestr(f"urdf/{rel}", data)
+        for rel, data in export_mjcf_files(design, resolution).items():
+            z.writestr(f"mjcf/{rel}", data)
         z.writestr("bom.csv", bom_csv(items))
         z.writestr("bom.md", bom_markdown(items))
         z.writestr("print_checks.txt", format_checks(check_parts(design, resolution)) + "\n")
@@ -121,6 +129,10 @@ def export_all(design: GripperDesign, out_dir: str | Path, formats: Iterable[str
         for rel, data in export_urdf_files(design, resolution).items():
             kind = "urdf" if rel.endswith(".urdf") else "urdf-mesh"
             pending.append((out / "urdf" / rel, data, kind, None))
+    if "mjcf" in fmts:
+        for rel, data in export_mjcf_files(design, resolution).items():
+            kind = "mjcf" if rel.endswith(".xml") else "mjcf-mesh"
+            pending.append((out / "mjcf" / rel, data, kind, None))
     if "zip" in fmts:
         pending.append((out / "gripper_bundle.zip", export_zip_bytes(design, resolution), "zip", None))
     return [WrittenFile(write_atomic(path, data), kind, len(data), part) for path, data, kind, part in pending]

@@ -128,19 +128,36 @@ def _add_joint(robot: ET.Element, name: str, kind: str, parent: str, child: str,
         ET.SubElement(joint, "dynamics", damping=f"{damping:.9g}", friction="0")
 
 
-def urdf_package_files(design: GripperDesign, resolution: str = "draft") -> dict[str, bytes]:
-    """Every file of the URDF package (relative path -> bytes): gripper.urdf and meshes/*.stl."""
+@dataclass(frozen=True, eq=False)
+class LinkAssets:
+    """What a robot description needs of every printed part: its mesh files, convex pieces, PLA mass."""
+
+    files: dict[str, bytes]  # meshes/<part>.stl and meshes/<part>_convex_<k>.stl (link frame, mm)
+    num_pieces: dict[str, int]  # part -> number of convex pieces
+    props: dict[str, MassProperties]  # part -> mass properties (link frame, SI)
+
+
+def link_assets(design: GripperDesign, resolution: str = "draft", *, visual: bool = True) -> LinkAssets:
+    """The parts' link-frame meshes (if `visual`), their convex pieces and their PLA mass properties."""
     parts = build_parts(design, resolution)
     files: dict[str, bytes] = {}
     pieces: dict[str, int] = {}
     props: dict[str, MassProperties] = {}
     for name, part in parts.items():
-        files[f"meshes/{name}.stl"] = stl_bytes(part.link_mesh())
+        if visual:
+            files[f"meshes/{name}.stl"] = stl_bytes(part.link_mesh())
         hulls = convex_pieces(part, design)
         for k, hull in enumerate(hulls):
             files[f"meshes/{name}_convex_{k}.stl"] = stl_bytes(hull)
         pieces[name] = len(hulls)
         props[name] = mass_properties(part, design)
+    return LinkAssets(files, pieces, props)
+
+
+def urdf_package_files(design: GripperDesign, resolution: str = "draft") -> dict[str, bytes]:
+    """Every file of the URDF package (relative path -> bytes): gripper.urdf and meshes/*.stl."""
+    assets = link_assets(design, resolution)
+    files, pieces, props = dict(assets.files), assets.num_pieces, assets.props
     robot = ET.Element("robot", name=ROBOT_NAME)
     _add_link(robot, "palm", "palm", props["palm"], pieces["palm"], False)
     dr = geo.drive(design)

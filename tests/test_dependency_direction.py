@@ -35,6 +35,7 @@ HEAVY = {
     "pybullet": ("studio/sim/",),
     "pybullet_data": ("studio/sim/",),
     "pybullet_utils": ("studio/sim/",),
+    "mujoco": ("studio/sim/mujoco_",),
     "manifold3d": ("cad/",),
     "dask": ("studio/engine.py",),
     "distributed": ("studio/engine.py",),

@@ -12,7 +12,7 @@ from studio.cli import add_design_options, add_json_option, design_from_args, em
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("export", help="write printable parts (STL, 3MF), the URDF package or a zip bundle",
+    p = sub.add_parser("export", help="write printable parts (STL, 3MF), the URDF or MJCF package or a zip bundle",
                        description="Build every printed part of the design and write the chosen formats under "
                        "--out. Each file is written atomically; prints per-part mass, volume and bounding box.")
     add_design_options(p)
@@ -39,10 +39,11 @@ def _export(args: argparse.Namespace) -> int:
             "files": [{"path": str(w.path), "kind": w.kind, "bytes": w.size_bytes} for w in written],
             "parts": parts}
     lines = [f"wrote {len(written)} files under {args.out}:"]
-    lines += [f"  {w.path}  ({w.kind}, {w.size_bytes} bytes)" for w in written if w.kind != "urdf-mesh"]
-    meshes = [w for w in written if w.kind == "urdf-mesh"]
-    if meshes:
-        lines.append(f"  + {len(meshes)} URDF meshes under {meshes[0].path.parent}")
+    lines += [f"  {w.path}  ({w.kind}, {w.size_bytes} bytes)" for w in written if not w.kind.endswith("-mesh")]
+    for kind in ("urdf", "mjcf"):
+        meshes = [w for w in written if w.kind == f"{kind}-mesh"]
+        if meshes:
+            lines.append(f"  + {len(meshes)} {kind.upper()} meshes under {meshes[0].path.parent}")
     lines.append("parts (print frame):")
     for n, c in checks.items():
         size = " x ".join(f"{s:.1f}" for s in c.size_mm)

@@ -14,20 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from studio.design import GripperDesign
+from studio.gearmotor import GEARBOX_VISCOUS_RATIO, ROTOR_INERTIA_KG_M2, SPOOL_INERTIA_KG_M2
 from studio.mechanism import FingerMechanism, MotorModel
-
-#: Rotor inertia of a 12 mm micro gearmotor (~0.1 g·cm²). Reflected through the gearbox it is
-#: multiplied by the ratio squared: 1e-8 × 100² = 1e-4 kg·m² at the spool, which dwarfs the spool
-#: itself (a 5 mm PLA drum, ~1e-7 kg·m²).
-ROTOR_INERTIA_KG_M2 = 1e-8
-SPOOL_INERTIA_KG_M2 = 1e-7
-#: Share of the torque-speed line's slope that is the gearbox's viscous loss rather than back-EMF.
-#: The line as a whole is unchanged (same stall torque, same no-load speed), but under the
-#: driver's current limit only the electrical part is clipped: the gearbox keeps damping the spool.
-#: Without it (all slope electrical) motor and stiff tendon ring at ~20 Hz against the contacts
-#: once current-limited (measured: ±0.9 N, ±0.14 rad/s on a tennis ball at 2 % ); at 20 % the
-#: ring is gone (±0.003 N).
-GEARBOX_VISCOUS_RATIO = 0.2
 
 
 @dataclass

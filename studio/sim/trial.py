@@ -27,18 +27,19 @@ from studio.sim.layout import MAX_HULL_VERTICES, ObjectModel, start_layout
 from studio.sim.layout import PALM_CLEARANCE_M as PALM_CLEARANCE_M
 from studio.sim.layout import TABLE_CLEARANCE_M as TABLE_CLEARANCE_M
 from studio.sim.layout import placed_object as placed_object
+from studio.sim.outcome import CONTACT_FORCE_N as CONTACT_FORCE_N
+from studio.sim.outcome import EJECT_DISPLACEMENT_MM as EJECT_DISPLACEMENT_MM
+from studio.sim.outcome import CloseEvidence, LiftEvidence, classify_close, classify_lift, fingers_pressing
 from studio.sim.trajectory import Trajectory
 
 TRIALS = ("close", "lift", "pick_place")
+#: Physics engines a trial can run in (pybullet is the default and the one pick_place needs).
+ENGINES = ("pybullet", "mujoco")
 
 #: Replay sampling period (the studio animates at this rate).
 RECORD_PERIOD_S = 0.01
 #: The object settles on the table this long before the motor starts.
 SETTLE_S = 0.2
-#: A touched object that ends up out of the grasp and moved further than this was ejected.
-EJECT_DISPLACEMENT_MM = 10.0
-#: A link is "in contact" above this summed normal force.
-CONTACT_FORCE_N = 0.05
 #: Closing has stalled when both spools turn slower than this fraction of no-load speed while
 #: the tendon force is at least STALL_FORCE_RATIO of the maximum, for STALL_HOLD_S.
 STALL_SPEED_RATIO = 0.01
@@ -375,29 +376,19 @@ class Scene:
     def stalled(self) -> bool:
         """Both tendons at the force limit and both spools turned less than STALL_SPEED_RATIO of
         no-load speed on average over the last STALL_HOLD_S (contacts may keep them trembling)."""
-        hist = self._spool_history
-        hist.append((self.t, tuple(d.state.angle_rad for d in self.drives)))
-        while len(hist) > 1 and hist[1][0] <= self.t - STALL_HOLD_S:
-            hist.pop(0)
-        t_old, angles_old = hist[0]
-        if self.t - t_old < STALL_HOLD_S - 1e-9:
-            return False
-        return all(abs(d.state.angle_rad - a0) < STALL_SPEED_RATIO * d.no_load_speed_rad_s * (self.t - t_old)
-                   and d.tendon_force_n >= STALL_FORCE_RATIO * d.max_force_n
-                   for d, a0 in zip(self.drives, angles_old, strict=True))
+        d = self.drives[0]
+        return spools_stalled(self._spool_history, self.t, [d.state.angle_rad for d in self.drives],
+                              [d.tendon_force_n for d in self.drives], d.no_load_speed_rad_s, d.max_force_n)
 
     def fingers_in_contact(self) -> tuple[bool, bool]:
-        force, _, _ = self.contact_forces()
-        return bool(force[0].sum() > CONTACT_FORCE_N), bool(force[1].sum() > CONTACT_FORCE_N)
+        return fingers_pressing(self.contact_forces()[0])
 
     def set_motor(self, command: float) -> None:
         for d in self.drives:
             d.command = float(command)
 
     def max_close_time_s(self) -> float:
-        d = self.drives[0]
-        travel = d.mech.full_closing_travel_mm()
-        return 1.5 * travel / (d.no_load_speed_rad_s * d.motor.spool_radius_mm) + 1.0
+        return close_time_limit_s(self.drives[0].mech, self.drives[0].motor)
 
     # ---------------------------------------------------------------- result
 
@@ -437,6 +428,30 @@ class Scene:
             outcome=outcome, reason=reason, metrics={k: float(v) for k, v in metrics.items()}, metadata=meta)
 
 
+# ---------------------------------------------------------------- engine-neutral rules of the sequence
+
+
+def spools_stalled(history: list[tuple[float, tuple[float, ...]]], t_s: float, angles_rad: Sequence[float] | np.ndarray,
+                   forces_n: Sequence[float] | np.ndarray, no_load_speed_rad_s: float, max_force_n: float) -> bool:
+    """Closing has ended: every spool turned less than STALL_SPEED_RATIO of no-load speed on average
+    over the last STALL_HOLD_S while its tendon pulls at least STALL_FORCE_RATIO of the maximum.
+    `history` is the caller's (t, angles) list, appended to and trimmed here."""
+    history.append((t_s, tuple(angles_rad)))
+    while len(history) > 1 and history[1][0] <= t_s - STALL_HOLD_S:
+        history.pop(0)
+    t_old, angles_old = history[0]
+    if t_s - t_old < STALL_HOLD_S - 1e-9:
+        return False
+    return all(abs(a - a0) < STALL_SPEED_RATIO * no_load_speed_rad_s * (t_s - t_old)
+               and f >= STALL_FORCE_RATIO * max_force_n
+               for a, a0, f in zip(angles_rad, angles_old, forces_n, strict=True))
+
+
+def close_time_limit_s(mech: Any, motor: Any) -> float:
+    """The longest a closing may take: 1.5 × the free closing at no-load speed, plus 1 s."""
+    return 1.5 * mech.full_closing_travel_mm() / motor.no_load_tendon_speed_mm_s + 1.0
+
+
 # ---------------------------------------------------------------- trials
 
 
@@ -467,43 +482,37 @@ def _close(scene: Scene, progress: ProgressFn | None, cancel: CancelFn | None) -
     stalled = stall_since[0] is not None
     p_end, _ = scene.object_pose()
     disp = float(np.linalg.norm(p_end - p_settled)) * 1e3
-    contact = scene.fingers_in_contact()
     force, _, palm = scene.contact_forces()
-    touched = ~np.isnan(scene.first_t)
     metrics = {"displacement_mm": disp, "close_time_s": scene.t - SETTLE_S, "stalled": float(stalled),
                "squeeze_n_finger_0": float(force[0].sum()), "squeeze_n_finger_1": float(force[1].sum()),
                "palm_force_n": palm, "tendon_force_n": float(np.mean([d.tendon_force_n for d in scene.drives])),
                "settle_displacement_mm": settle_mm}
-    order = _touch_order(scene)
-    if all(contact):
-        links = [f"finger_{i}_{_LINKS[j]}" for i in range(2) for j in range(2) if force[i, j] > CONTACT_FORCE_N]
-        reason = (f"both fingers press on the object ({', '.join(links)}; squeeze {force[0].sum():.1f} / "
-                  f"{force[1].sum():.1f} N) after it moved {disp:.1f} mm; first touches: {order}")
-        return "held", reason, metrics
-    if touched.any():
-        lost = [f"finger_{i}" for i in range(2) if not contact[i]]
-        if disp > EJECT_DISPLACEMENT_MM:
-            reason = (f"the object was pushed {disp:.1f} mm and lost contact with {' and '.join(lost)} "
-                      f"during closing; first touches: {order}")
-            return "ejected", reason, metrics
-        reason = (f"the fingers closed around the object without pressing on it ({' and '.join(lost)} out of "
-                  f"contact at stall, object moved {disp:.1f} mm); first touches: {order}")
-        return "caged", reason, metrics
-    return "missed", "the fingers closed to stall without touching the object", metrics
-
-
-def _touch_order(scene: Scene) -> str:
-    items = [(scene.first_t[i, j], f"finger_{i}_{_LINKS[j]}") for i in range(2) for j in range(2)
-             if np.isfinite(scene.first_t[i, j])]
-    if not items:
-        return "none"
-    return ", ".join(f"{name} at {t - SETTLE_S:.3f} s" for t, name in sorted(items))
+    outcome, reason = classify_close(CloseEvidence(force, scene.first_t.copy(), disp, SETTLE_S))
+    return outcome, reason, metrics
 
 
 def _smooth(x: float) -> float:
     """0 → 1 with zero slope at both ends."""
     x = min(max(x, 0.0), 1.0)
     return 0.5 - 0.5 * math.cos(math.pi * x)
+
+
+def lift_mount_offset_m(tau_s: float) -> tuple[float, float, float]:
+    """Offset (x, y, z) [m] of the mount from its closing pose, `tau_s` after the lift began: a smooth
+    rise of LIFT_HEIGHT_M over LIFT_S, then a figure-eight shake of SHAKE_AMPLITUDE_M at SHAKE_HZ."""
+    z = LIFT_HEIGHT_M * _smooth(tau_s / LIFT_S)
+    x = y = 0.0
+    if LIFT_S < tau_s <= LIFT_S + SHAKE_S:
+        ph = 2 * math.pi * SHAKE_HZ * (tau_s - LIFT_S)
+        env = math.sin(math.pi * (tau_s - LIFT_S) / SHAKE_S)  # ramps in and out
+        x = SHAKE_AMPLITUDE_M * env * math.sin(ph)
+        y = SHAKE_AMPLITUDE_M * env * math.sin(2 * ph)
+    return x, y, z
+
+
+def lift_dropped(object_z_m: float, z0_m: float, tau_s: float, in_contact: tuple[bool, bool]) -> bool:
+    """The object is falling out: no finger presses and it lags well below the rising mount."""
+    return not any(in_contact) and object_z_m < z0_m + 0.5 * LIFT_HEIGHT_M * _smooth(tau_s / LIFT_S) - 0.01
 
 
 def _lift(scene: Scene, progress: ProgressFn | None, cancel: CancelFn | None) -> tuple[str, str, dict[str, float]]:
@@ -515,22 +524,14 @@ def _lift(scene: Scene, progress: ProgressFn | None, cancel: CancelFn | None) ->
     total = LIFT_S + SHAKE_S + HOLD_S
 
     def mount(s: Scene) -> None:
-        tau = s.t - t0
-        z = LIFT_HEIGHT_M * _smooth(tau / LIFT_S)
-        x = y = 0.0
-        if LIFT_S < tau <= LIFT_S + SHAKE_S:
-            ph = 2 * math.pi * SHAKE_HZ * (tau - LIFT_S)
-            env = math.sin(math.pi * (tau - LIFT_S) / SHAKE_S)  # ramps in and out
-            x = SHAKE_AMPLITUDE_M * env * math.sin(ph)
-            y = SHAKE_AMPLITUDE_M * env * math.sin(2 * ph)
+        x, y, z = lift_mount_offset_m(s.t - t0)
         s.world.move_anchor(s.mount, (base[0] + x, base[1] + y, base[2] + z), s.mount_wxyz, MOUNT_MAX_FORCE_N)
 
     scene.on_step = mount
     dropped_at: list[float | None] = [None]
 
     def stop(s: Scene) -> bool:
-        if not any(s.fingers_in_contact()) and s.object_pose()[0][2] < z0 + 0.5 * LIFT_HEIGHT_M * _smooth(
-                (s.t - t0) / LIFT_S) - 0.01:
+        if lift_dropped(float(s.object_pose()[0][2]), z0, s.t - t0, s.fingers_in_contact()):
             dropped_at[0] = s.t
             return s.t - t0 > LIFT_S  # let it fall a little for the replay, then stop
         return False
@@ -543,18 +544,14 @@ def _lift(scene: Scene, progress: ProgressFn | None, cancel: CancelFn | None) ->
     lifted = z1 - z0
     contact = scene.fingers_in_contact()
     metrics = {"slip_mm": slip, "lifted_mm": lifted * 1e3}
-    if lifted > 0.5 * LIFT_HEIGHT_M:
-        how = "held" if all(contact) else "carried (caged, not both fingers pressing)"
-        return "held", (f"{how} through lift and shake: {lifted * 1e3:.0f} mm up, slip {slip:.1f} mm in the "
-                        "palm"), metrics
-    when = f" at t = {dropped_at[0] - t0:.2f} s into the lift" if dropped_at[0] is not None else ""
-    return "dropped", (f"the object fell out{when}: it rose only {lifted * 1e3:.0f} mm of {LIFT_HEIGHT_M * 1e3:.0f}, "
-                       f"contacts finger_0={contact[0]}, finger_1={contact[1]}, slip {slip:.1f} mm"), metrics
+    dropped_after = dropped_at[0] - t0 if dropped_at[0] is not None else None
+    outcome, reason = classify_lift(LiftEvidence(lifted * 1e3, LIFT_HEIGHT_M * 1e3, slip, contact, dropped_after))
+    return outcome, reason, metrics
 
 
 def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanism: str | None = None,
               seed: int = 0, progress: ProgressFn | None = None, cancel: CancelFn | None = None,
-              approach: str = "top", solver_iterations: int | None = None) -> Trajectory:
+              approach: str = "top", solver_iterations: int | None = None, engine: str = "pybullet") -> Trajectory:
     """Simulate one trial of a design on an object and return its recorded Trajectory.
 
     Args:
@@ -572,6 +569,8 @@ def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanis
         solver_iterations: override the recipe's 50 constraint-solver iterations. Measured: 20
             halves the cost but let a lift diverge (a distal joint 0.37 rad past its stop), so only
             for batch work that has checked its outcomes against the recipe.
+        engine: "pybullet" (default) or "mujoco" (`studio.sim.mujoco_trial`: close and lift; the
+            same Trajectory, outcome rules and replay).
 
     Raises:
         SimulationError: the physics diverged or the scene could not be built.
@@ -579,6 +578,13 @@ def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanis
     """
     if trial not in TRIALS:
         raise SimulationError(f"trial {trial!r} is unknown; choose one of: {', '.join(TRIALS)}")
+    if engine not in ENGINES:
+        raise SimulationError(f"engine {engine!r} is unknown; choose one of: {', '.join(ENGINES)}")
+    if engine == "mujoco":
+        from studio.sim.mujoco_trial import run_mujoco_trial
+
+        return run_mujoco_trial(design, obj, trial, mechanism=mechanism, seed=seed, progress=progress,
+                                cancel=cancel, approach=approach)
     if trial == "pick_place":
         from studio.sim.pick_place import run_pick_place
 

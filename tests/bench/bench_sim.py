@@ -1,10 +1,11 @@
-"""Benchmark: wall time and real-time factor of a 2 s close+lift trial at the simulation recipe.
+"""Benchmark: wall time and real-time factor of a 2 s close+lift trial in pybullet and in MuJoCo.
 
 Run: `python tests/bench/bench_sim.py [--rounds N] [--object NAME] [--time-step-ms DT]
-[--solver-iterations N]`. Not collected by pytest.
-The trial is the library's empty PET bottle lying on the table, default design, movable pulley:
-closing to stall, then lift and shake, truncated at 2 s of simulated time. Prints the median and
-range over rounds, the time per physics step, and the setup cost (URDF load, object hulls).
+[--solver-iterations N] [--mujoco-time-step-ms DT] [--engine both|pybullet|mujoco]`. Not collected
+by pytest. The trial is the library's empty PET bottle lying on the table, default design, movable
+pulley: closing to stall, then lift, truncated at 2 s of simulated time. Each engine runs at its
+own recipe; rounds alternate between the engines so that machine load hits both alike. Prints
+the median and range over rounds, the time per physics step, the setup cost, and the ratio.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import os
 import statistics
 import time
 
+from cad.mjcf import DEFAULT_RECIPE
 from objects.library import get_object
 from studio.design import GripperDesign
 from studio.sim import trial as sim_trial
@@ -48,6 +50,43 @@ def one_round(design: GripperDesign, obj: object, sim_seconds: float, iterations
         scene.close_world()
 
 
+def one_mujoco_round(design: GripperDesign, obj: object, sim_seconds: float,
+                     time_step_s: float) -> tuple[float, float, float, int]:
+    """The same truncated close+lift in MuJoCo (the mount rises as in the lift trial)."""
+    from studio.sim import mujoco_trial as mj_trial
+    from studio.sim.mujoco_scene import MjScene
+
+    t0 = time.perf_counter()
+    scene = MjScene(design, obj, seed=0, time_step_s=time_step_s)
+    t1 = time.perf_counter()
+    c1 = time.process_time()
+    mj_trial.close_in_mujoco(scene)
+    remaining = sim_seconds - scene.t
+    if remaining > 0:
+        base = scene.mount_pos.copy()
+        t_lift = scene.t
+
+        def mount(s: MjScene) -> None:
+            s.place_mount(base + (0.0, 0.0, sim_trial.lift_mount_offset_m(s.t + s.dt - t_lift)[2]))
+            s.t += s.dt
+
+        scene.on_step = mount
+        scene.run(remaining)
+    t2 = time.perf_counter()
+    return t1 - t0, t2 - t1, time.process_time() - c1, scene.steps
+
+
+def _report(name: str, seconds: float, rounds: list[tuple[float, float, float, int]]) -> float:
+    setups, walls, cpus = ([r[k] for r in rounds] for k in range(3))
+    steps = rounds[-1][3]
+    med = statistics.median(walls)
+    print(f"  {name}: physics wall {med * 1e3:.1f} ms (min {min(walls) * 1e3:.1f}, max {max(walls) * 1e3:.1f}) "
+          f"for {steps} steps: {med / steps * 1e6:.0f} us/step; real-time factor {seconds / med:.1f}x wall "
+          f"(best {seconds / min(walls):.1f}x), {seconds / statistics.median(cpus):.1f}x per CPU-second; "
+          f"setup {statistics.median(setups) * 1e3:.0f} ms")
+    return med
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--rounds", type=int, default=5)
@@ -56,25 +95,29 @@ def main() -> None:
     ap.add_argument("--solver-iterations", type=int, default=sim_world.SOLVER_ITERATIONS)
     ap.add_argument("--time-step-ms", type=float, default=sim_world.TIME_STEP_S * 1e3,
                     help="physics step (the recipe: 1 ms; see the README for what larger steps break)")
+    ap.add_argument("--mujoco-time-step-ms", type=float, default=DEFAULT_RECIPE.timestep_s * 1e3,
+                    help="MuJoCo's step (its recipe: see docs/mujoco.md)")
+    ap.add_argument("--engine", choices=("both", "pybullet", "mujoco"), default="both")
     args = ap.parse_args()
     dt = args.time_step_ms * 1e-3
+    dt_mj = args.mujoco_time_step_ms * 1e-3
     design, obj = GripperDesign(), get_object(args.object)
-    one_round(design, obj, 0.2, args.solver_iterations, dt)  # warm caches: URDF file, object hulls
-    setups, walls, cpus, steps = [], [], [], 0
+    engines = ("pybullet", "mujoco") if args.engine == "both" else (args.engine,)
+    runs = {"pybullet": lambda sec: one_round(design, obj, sec, args.solver_iterations, dt),
+            "mujoco": lambda sec: one_mujoco_round(design, obj, sec, dt_mj)}
+    for e in engines:
+        runs[e](0.2)  # warm caches: URDF / MJCF files, object hulls
+    rounds: dict[str, list[tuple[float, float, float, int]]] = {e: [] for e in engines}
     for _ in range(args.rounds):
-        s, w, cpu, steps = one_round(design, obj, args.seconds, args.solver_iterations, dt)
-        setups.append(s)
-        walls.append(w)
-        cpus.append(cpu)
-    med = statistics.median(walls)
-    cpu_med = statistics.median(cpus)
-    print(f"close+lift {args.seconds:.1f} s of {args.object}, dt {dt * 1e3:g} ms, "
-          f"{args.solver_iterations} solver iterations, {args.rounds} rounds")
-    print(f"  physics wall {med:.3f} s (min {min(walls):.3f}, max {max(walls):.3f}) for {steps} steps: "
-          f"{med / steps * 1e6:.0f} us/step")
-    print(f"  real-time factor {args.seconds / med:.1f}x wall (best {args.seconds / min(walls):.1f}x); "
-          f"{args.seconds / cpu_med:.1f}x per CPU-second of this process (machine load: {os.getloadavg()[0]:.1f})")
-    print(f"  scene setup {statistics.median(setups) * 1e3:.0f} ms (URDF load, object, constraints)")
+        for e in engines:
+            rounds[e].append(runs[e](args.seconds))
+    print(f"close+lift {args.seconds:.1f} s of {args.object}, {args.rounds} rounds (machine load "
+          f"{os.getloadavg()[0]:.1f}); pybullet dt {dt * 1e3:g} ms, {args.solver_iterations} solver iterations; "
+          f"MuJoCo dt {dt_mj * 1e3:g} ms, {DEFAULT_RECIPE.solver}, {DEFAULT_RECIPE.cone} cone, impratio "
+          f"{DEFAULT_RECIPE.impratio:g}, noslip {DEFAULT_RECIPE.noslip_iterations}")
+    med = {e: _report(e, args.seconds, rounds[e]) for e in engines}
+    if len(engines) == 2:
+        print(f"  MuJoCo is {med['pybullet'] / med['mujoco']:.1f}x faster than pybullet (median wall ratio)")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,454 @@
+"""The MuJoCo world of a trial (with `mujoco_trial`, the only modules that import mujoco); SI, world z up.
+
+The gripper is the design's MJCF (`cad.mjcf`: native tendons, spring joints, the gearmotor as an
+actuator on the spool), without its visual meshes; the palm is a mocap body placed and moved
+kinematically (pybullet's mount is a 500 N constraint instead). The table is a plane at z = 0 and
+the object a free body from the same thinned convex pieces, mass and inertia as in pybullet
+(`studio.sim.layout`), placed by the same `start_layout` with the same seeded jitter. Poses are
+world poses of the URDF/MJCF link frames (wxyz), so a MuJoCo trajectory replays with the same meshes.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from cad.mjcf import DEFAULT_RECIPE, MODEL_FILE, Recipe, mjcf_package_files
+from studio.design import MECHANISMS, GripperDesign
+from studio.errors import JobCancelledError, SimulationError
+from studio.gearmotor import SpoolDynamics
+from studio.mechanism import FingerMechanism, MotorModel
+from studio.sensors import HallEncoder
+from studio.sim.layout import MAX_HULL_VERTICES, ObjectModel, start_layout
+from studio.sim.trajectory import Trajectory
+
+#: Replay sampling period; the first touches are looked for at this period too.
+RECORD_PERIOD_S = 0.01
+TABLE_CLEARANCE_M = 0.008
+WORLD_HALF_EXTENT_M = 3.0
+JOINT_LIMIT_SLACK_RAD = 0.35
+MAX_JOINT_SPEED_RAD_S = 200.0
+#: Contact softness (time constant, damping ratio); 2·dt is the stiffest MuJoCo allows.
+CONTACT_SOLREF = (0.004, 1.0)
+MOUNT_SOLREF = (0.004, 1.0)
+
+_LINKS = ("proximal", "distal")
+_ROLES = ("knuckle", "proximal", "distal", "carriage", "spool")
+_MODEL_CACHE: dict[tuple[Any, ...], dict[str, bytes]] = {}
+
+
+def gripper_files(design: GripperDesign, mechanism: str, recipe: Recipe) -> dict[str, bytes]:
+    """The MJCF package without visual meshes, built once per design, mechanism and recipe."""
+    key = (tuple(sorted(design.to_dict().items())), mechanism, recipe)
+    files = _MODEL_CACHE.get(key)
+    if files is None:
+        files = mjcf_package_files(design, "draft", mechanism=mechanism, visual=False, recipe=recipe)
+        _MODEL_CACHE[key] = files
+    return files
+
+
+def _fmt(values: Sequence[float] | np.ndarray) -> str:
+    return " ".join(f"{float(v):.9g}" for v in values)
+
+
+def _mount_palm(root: ET.Element) -> None:
+    """Free the palm and weld it to a mocap mount: the mount moves kinematically, the palm follows
+    through a stiff soft weld and so has a velocity (a teleported mocap palm has none, and the
+    fingers' contacts lost the object on the lift)."""
+    world = root.find("worldbody")
+    palm = root.find("worldbody/body[@name='palm']")
+    assert world is not None and palm is not None
+    del palm.attrib["mocap"]
+    palm.insert(0, ET.Element("freejoint", name="palm_free"))
+    ET.SubElement(world, "body", name="mount", mocap="true", pos="0 0 0")
+    equality = root.find("equality")
+    if equality is None:
+        equality = ET.SubElement(root, "equality")
+    ET.SubElement(equality, "weld", name="mount_weld", body1="palm", body2="mount", solref=_fmt(MOUNT_SOLREF))
+
+
+def _add_scene(root: ET.Element, om: ObjectModel | None, pos: np.ndarray, wxyz: Sequence[float]) -> None:
+    """The mount, the table plane and the object (one convex mesh per piece) into the gripper's `<mujoco>`."""
+    world = root.find("worldbody")
+    asset = root.find("asset")
+    assert world is not None and asset is not None
+    _mount_palm(root)
+    mu_table = om.friction_ratio if om is not None else 1.0
+    # MuJoCo takes the higher-priority geom's friction: table-object and finger-object contacts get
+    # pybullet's products (the table is neutral there, 1.0 × μ_object; fingers μ_finger × μ_object)
+    ET.SubElement(world, "geom", name="table", type="plane", size="3 3 0.1", contype="1", conaffinity="1",
+                  priority="2", friction=f"{mu_table:.9g} 0.005 0.0001", solref=_fmt(CONTACT_SOLREF))
+    if om is None:
+        return
+    body = ET.SubElement(world, "body", name="object", pos=_fmt(pos), quat=_fmt(wxyz))
+    ET.SubElement(body, "freejoint", name="object_free")
+    i = np.asarray(om.inertia_kg_m2, dtype=float)
+    if i.shape == (3,):
+        i = np.diag(i)
+    ET.SubElement(body, "inertial", pos=_fmt(om.com_m), mass=f"{om.mass_kg:.9g}",
+                  fullinertia=_fmt((i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2])))
+    finger_mu = float(root.find("default/default/geom[@friction]").get("friction").split()[0])  # type: ignore[union-attr]
+    for k, piece in enumerate(om.pieces_m):
+        ET.SubElement(asset, "mesh", name=f"object_piece_{k}", vertex=_fmt(np.asarray(piece).ravel()))
+        ET.SubElement(body, "geom", name=f"object_collision_{k}", type="mesh", mesh=f"object_piece_{k}",
+                      contype="1", conaffinity="1", priority="1", solref=_fmt(CONTACT_SOLREF),
+                      friction=f"{finger_mu * om.friction_ratio:.9g} 0.005 0.0001", group="2")
+
+
+class MjScene:
+    """A MuJoCo world with the gripper on a mocap mount and the object on the table.
+
+    Args:
+        design: the gripper design.
+        obj: a HouseholdObject, or None for free-air trials.
+        mechanism: tendon network (default: the design's).
+        seed: seeds the placement jitter (the same draws as pybullet's scene) and the sensor noise.
+        approach: "top" or "side" (see `studio.sim.layout.start_layout`).
+        recipe: integrator, step and solver (`cad.mjcf.Recipe`); `time_step_s` overrides its step.
+    """
+
+    def __init__(self, design: GripperDesign, obj: Any | None, *, mechanism: str | None = None, seed: int = 0,
+                 approach: str = "top", recipe: Recipe = DEFAULT_RECIPE, time_step_s: float | None = None,
+                 object_xy_m: Sequence[float] = (0.0, 0.0), jitter: bool = True) -> None:
+        self.design = design
+        self.mechanism = mechanism or design.mechanism
+        if self.mechanism not in MECHANISMS:
+            raise SimulationError(f"mechanism {self.mechanism!r} is unknown; choose one of: {', '.join(MECHANISMS)}")
+        if time_step_s is not None:
+            recipe = replace(recipe, timestep_s=float(time_step_s),
+                             limit_timeconst_s=max(recipe.limit_timeconst_s, 2.0 * float(time_step_s)))
+        self.recipe = recipe
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.approach = approach
+        layout = start_layout(design, obj, object_xy_m=object_xy_m, rng=self.rng if jitter else None,
+                              approach=approach)
+        self.layout = layout
+        self.object_model = layout.object_model
+        files = gripper_files(design, self.mechanism, recipe)
+        root = ET.fromstring(files[MODEL_FILE])
+        _add_scene(root, self.object_model, layout.object_position_m, layout.object_wxyz)
+        assets = {k: v for k, v in files.items() if k != MODEL_FILE}
+        try:
+            self.model = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"), assets)
+        except ValueError as exc:
+            raise SimulationError(f"MuJoCo could not compile the scene: {exc}") from None
+        self.data = mujoco.MjData(self.model)
+        self.dt = float(self.model.opt.timestep)
+        self._index_model()
+        self.mount_pos = np.array(layout.palm_position_m, dtype=float)
+        self.mount_wxyz = tuple(float(v) for v in layout.palm_wxyz)
+        self._palm_qadr = int(self.model.jnt_qposadr[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT,
+                                                                       "palm_free")])
+        self.place_mount(self.mount_pos, move_palm=True)
+        self._clear_the_table()
+        self.mech = FingerMechanism.from_design(design, self.mechanism)
+        self.motor = MotorModel.from_design(design)
+        self.spool = SpoolDynamics.from_design(design)
+        self.max_force_n = self.spool.torque_limit_nm / (design.spool_radius_mm * 1e-3)
+        self.encoder = HallEncoder.from_design(design)
+        self.t = 0.0
+        self.steps = 0
+        self.on_step: Callable[[MjScene], None] | None = None
+        self.first_t = np.full((2, 2), np.nan)
+        self.first_p = np.full((2, 2, 3), np.nan)
+        self.max_limit_violation_rad = 0.0
+        self._q_t: list[float] = []
+        self._q: list[np.ndarray] = []
+        self._rec: list[tuple[Any, ...]] = []
+
+    # ---------------------------------------------------------------- setup
+
+    def _index_model(self) -> None:
+        m = self.model
+
+        def jid(name: str) -> int:
+            return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+
+        def bid(name: str) -> int:
+            return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
+
+        names = ["palm"] + [f"finger_{i}_{r}" for i in (0, 1) for r in _ROLES]
+        self.body_names = names + (["object"] if self.object_model is not None else [])
+        self._body_ids = np.array([bid(n) for n in self.body_names])
+        joints = [f"finger_{i}_{link}_joint" for i in (0, 1) for link in _LINKS]
+        self._q_adr = np.array([m.jnt_qposadr[jid(n)] for n in joints])
+        self._v_adr = np.array([m.jnt_dofadr[jid(n)] for n in joints])
+        self._q_hi = np.array([m.jnt_range[jid(n)][1] for n in joints])
+        spools = [jid(f"finger_{i}_spool_joint") for i in (0, 1)]
+        self._spool_q = np.array([m.jnt_qposadr[j] for j in spools])
+        self._spool_v = np.array([m.jnt_dofadr[j] for j in spools])
+        self._tendon = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, f"finger_{i}_tendon")
+                                 for i in (0, 1)])
+        self._carriage = [(bid(f"finger_{i}_knuckle"), np.array(m.body_pos[bid(f"finger_{i}_carriage")]))
+                          for i in (0, 1)]
+        # body -> (finger, link) for phalanges; palm and knuckles apart
+        self._role = np.full(m.nbody, -1)
+        for i in (0, 1):
+            for j, link in enumerate(_LINKS):
+                self._role[bid(f"finger_{i}_{link}")] = 2 * i + j
+        self._is_palm = np.zeros(m.nbody, dtype=bool)
+        self._is_palm[[bid("palm"), bid("finger_0_knuckle"), bid("finger_1_knuckle")]] = True
+        self._elliptic = m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+        self._geom_body = np.array(m.geom_bodyid)
+        self._buf = np.zeros(6)
+        self._forces: tuple[np.ndarray, np.ndarray, float] | None = None
+        self._forces_at = -1
+        self._object_body = bid("object") if self.object_model is not None else -2
+        self._gripper_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] not in (0, self._object_body)
+                               and m.geom_contype[g] and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
+
+    def place_mount(self, position_m: np.ndarray, *, move_palm: bool = False) -> None:
+        """Put the mount (and, before the trial starts, the palm itself) at a world position."""
+        self.data.mocap_pos[0] = position_m
+        self.data.mocap_quat[0] = self.mount_wxyz
+        if move_palm:
+            a = self._palm_qadr
+            self.data.qpos[a:a + 3] = position_m
+            self.data.qpos[a + 3:a + 7] = self.mount_wxyz
+
+    def _clear_the_table(self) -> None:
+        """Raise the mount if any gripper collision piece starts below the table (e.g. the side approach)."""
+        m, d = self.model, self.data
+        mujoco.mj_forward(m, d)
+        lowest = math.inf
+        for g in self._gripper_geoms:
+            mesh = m.geom_dataid[g]
+            adr, n = m.mesh_vertadr[mesh], m.mesh_vertnum[mesh]
+            v = m.mesh_vert[adr:adr + n] @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
+            lowest = min(lowest, float(v[:, 2].min()))
+        if lowest < TABLE_CLEARANCE_M:
+            self.mount_pos[2] += TABLE_CLEARANCE_M - lowest
+            self.place_mount(self.mount_pos, move_palm=True)
+            mujoco.mj_forward(m, d)
+
+    # ---------------------------------------------------------------- the loop
+
+    def set_motor(self, command: float) -> None:
+        self.data.ctrl[:] = float(command)
+
+    def run(self, duration_s: float, *, stop: Callable[[MjScene], bool] | None = None,
+            progress: Callable[[float], None] | None = None, cancel: Callable[[], bool] | None = None) -> None:
+        """Advance for up to `duration_s` (or until `stop` says so at a record instant).
+
+        Without a per-step callback the steps between record instants run inside MuJoCo
+        (`mj_step(nstep=…)`); the joint angles are kept at every record instant and at every
+        sensor period.
+        """
+        m, d = self.model, self.data
+        n = int(round(duration_s / self.dt))
+        rec_every = max(int(round(RECORD_PERIOD_S / self.dt)), 1)
+        # chunks no longer than a sensor period, ending on every record instant
+        sub = max(int(1.0 / (self.encoder.rate_hz * self.dt) + 1e-9), 1)
+        done = 0
+        while done < n:
+            to_record = rec_every - self.steps % rec_every
+            chunk = min(sub, n - done, to_record)
+            if self.on_step is None:
+                mujoco.mj_step(m, d, nstep=chunk)
+            else:
+                for _ in range(chunk):
+                    self.on_step(self)
+                    mujoco.mj_step(m, d)
+            done += chunk
+            self.steps += chunk
+            self.t = self.steps * self.dt
+            self._q_t.append(self.t)
+            self._q.append(d.qpos[self._q_adr])
+            if np.isnan(self.first_t).any() and d.ncon:
+                self._note_first_contacts()
+            if self.steps % rec_every == 0:
+                self._record()
+                self._check_divergence()
+                if progress is not None:
+                    progress(done / n)
+                if cancel is not None and cancel():
+                    raise JobCancelledError(f"trial cancelled at t = {self.t:.3f} s")
+                if stop is not None and stop(self):
+                    return
+
+    def _object_contacts(self) -> tuple[Any, np.ndarray, np.ndarray]:
+        """(the contact list, indices of the contacts with the object, the other body of each)."""
+        contact = self.data.contact
+        bodies = self._geom_body[contact.geom]
+        on_object = bodies == self._object_body
+        idx = np.nonzero(on_object[:, 0] | on_object[:, 1])[0]
+        other = np.where(on_object[idx, 0], bodies[idx, 1], bodies[idx, 0])
+        return contact, idx, other
+
+    def _note_first_contacts(self) -> None:
+        contact, idx, other = self._object_contacts()
+        roles = self._role[other]
+        for k, role in zip(idx[roles >= 0], roles[roles >= 0], strict=True):
+            i, j = divmod(int(role), 2)
+            if math.isnan(self.first_t[i, j]) and contact.dist[k] < 0:
+                self.first_t[i, j] = self.t
+                self.first_p[i, j] = contact.pos[k]
+
+    def contact_forces(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """Summed normal force per finger link, force-weighted contact point, palm+knuckle force.
+
+        Computed once per physics step (the lift's stop test and the recorder both ask)."""
+        if self._forces_at == self.steps and self._forces is not None:
+            return self._forces
+        per_link: np.ndarray = np.zeros(4)
+        moment = np.zeros((4, 3))
+        palm = 0.0
+        if self.data.ncon:
+            contact, idx, other = self._object_contacts()
+            fn = self._normal_forces(contact, idx)
+            roles = self._role[other]
+            finger = roles >= 0
+            per_link = np.bincount(roles[finger], weights=fn[finger], minlength=4).astype(float)
+            pos = contact.pos[idx[finger]] * fn[finger, None]
+            for c in range(3):
+                moment[:, c] = np.bincount(roles[finger], weights=pos[:, c], minlength=4)
+            palm = float(fn[self._is_palm[other]].sum())
+        force = per_link.reshape(2, 2)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            point = np.where(force[..., None] > 0, moment.reshape(2, 2, 3) / force[..., None], np.nan)
+        self._forces, self._forces_at = (force, point, palm), self.steps
+        return self._forces
+
+    def _normal_forces(self, contact: Any, idx: np.ndarray) -> np.ndarray:
+        """Normal force of the given contacts: the first constraint row of an elliptic cone."""
+        if self._elliptic:
+            adr = contact.efc_address[idx]
+            return np.where(adr >= 0, self.data.efc_force[np.maximum(adr, 0)], 0.0)
+        out = np.zeros(len(idx))
+        for n, k in enumerate(idx):
+            mujoco.mj_contactForce(self.model, self.data, int(k), self._buf)
+            out[n] = self._buf[0]
+        return out
+
+    # ---------------------------------------------------------------- drive state
+
+    def tendon_forces_n(self) -> np.ndarray:
+        """Motor-tendon tension per finger: the tendon spring's pull (its length below zero)."""
+        length = self.data.ten_length[self._tendon]
+        return self.design.tendon_stiffness_n_per_mm * 1e3 * np.maximum(-length, 0.0)
+
+    def spool_angles_rad(self) -> np.ndarray:
+        return np.array(self.data.qpos[self._spool_q])
+
+    def spool_speeds_rad_s(self) -> np.ndarray:
+        return np.array(self.data.qvel[self._spool_v])
+
+    # ---------------------------------------------------------------- records and checks
+
+    def _record(self) -> None:
+        """Keep the raw state of this instant; `trajectory` derives the rest at once."""
+        d = self.data
+        cf, cp, palm = self.contact_forces()
+        self._rec.append((self.t, d.xpos[self._body_ids], d.xquat[self._body_ids], d.qpos[self._q_adr],
+                          d.qpos[self._spool_q], d.qvel[self._spool_v], d.ten_length[self._tendon],
+                          d.actuator_force[:2].copy(), cf, cp, palm))
+
+    def _check_divergence(self) -> None:
+        d = self.data
+        _, pos, _, q, *_ = self._rec[-1]
+        qd = d.qvel[self._v_adr]
+        if not (np.isfinite(d.qvel).all() and np.isfinite(pos).all()):
+            raise SimulationError(f"diverged at t = {self.t:.3f} s: a MuJoCo state is not finite")
+        viol = np.maximum(-q, q - self._q_hi)
+        worst = float(viol.max())
+        self.max_limit_violation_rad = max(self.max_limit_violation_rad, worst)
+        if worst > JOINT_LIMIT_SLACK_RAD:
+            k = int(np.argmax(viol))
+            raise SimulationError(f"diverged at t = {self.t:.3f} s: joint finger_{k // 2}_{_LINKS[k % 2]}_joint at "
+                                  f"{q[k]:.3f} rad is {viol[k]:.2f} rad past its limits [0, {self._q_hi[k]:.3f}] "
+                                  f"(allowed slack {JOINT_LIMIT_SLACK_RAD} rad)")
+        if np.abs(qd).max() > MAX_JOINT_SPEED_RAD_S:
+            k = int(np.argmax(np.abs(qd)))
+            raise SimulationError(f"diverged at t = {self.t:.3f} s: joint finger_{k // 2}_{_LINKS[k % 2]}_joint "
+                                  f"turns at {qd[k]:.1f} rad/s (limit {MAX_JOINT_SPEED_RAD_S})")
+        if np.abs(pos).max() > WORLD_HALF_EXTENT_M or pos[:, 2].min() < -0.5:
+            out = (np.abs(pos) > WORLD_HALF_EXTENT_M).any(axis=1) | (pos[:, 2] < -0.5)
+            i = int(np.argmax(out))
+            raise SimulationError(f"diverged at t = {self.t:.3f} s: {self.body_names[i]} left the world at {pos[i]}")
+
+    # ---------------------------------------------------------------- state queries
+
+    def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        b = self._object_body
+        return np.array(self.data.xpos[b]), np.array(self.data.xquat[b])
+
+    def object_in_palm(self) -> np.ndarray:
+        """Object frame origin in the palm frame [m]."""
+        p = self.data.xpos[self._object_body] - self.data.xpos[self._body_ids[0]]
+        return self.data.xmat[self._body_ids[0]].reshape(3, 3).T @ p
+
+    # ---------------------------------------------------------------- result
+
+    def _recorded_series(self) -> dict[str, np.ndarray]:
+        """The Trajectory's arrays from the raw records (drive quantities as in `studio.sim.actuation`)."""
+        if not self._rec:
+            self._record()
+        cols = list(zip(*self._rec, strict=True))
+        t, pos, quat, q, spool_q, spool_v, ten_len, act = (np.array(c) for c in cols[:8])
+        kt = self.design.tendon_stiffness_n_per_mm
+        force = kt * 1e3 * np.maximum(-ten_len, 0.0)
+        carriage = self.design.spool_radius_mm * spool_q - force / kt
+        for i, (_, local) in enumerate(self._carriage):
+            b, k = 1 + 5 * i + 3, 1 + 5 * i
+            rot = _wxyz_to_matrix(quat[:, k])
+            offset = local[None, :] - np.outer(carriage[:, i] * 1e-3, (0.0, 0.0, 1.0))
+            pos[:, b] = pos[:, k] + np.einsum("tij,tj->ti", rot, offset)
+            quat[:, b] = quat[:, k]
+        torque_nmm = np.abs(act - self.spool.gearbox_damping_nms_per_rad * spool_v) * 1e3
+        current = np.vectorize(self.motor.current_a)(torque_nmm) if torque_nmm.size else torque_nmm
+        return {"t_s": t, "positions_m": pos, "wxyz": quat, "q_rad": q.reshape(-1, 2, 2), "tendon_force_n": force,
+                "carriage_mm": carriage, "motor_speed_rad_s": spool_v, "motor_current_a": current,
+                "contact_force_n": np.array(cols[8]), "contact_point_m": np.array(cols[9]),
+                "palm_contact_force_n": np.array(cols[10])}
+
+    def trajectory(self, trial: str, outcome: str, reason: str, metrics: dict[str, float]) -> Trajectory:
+        series = self._recorded_series()
+        t = series["t_s"]
+        q_t = np.array(self._q_t)
+        if len(q_t):
+            sensor = self.encoder.hold(q_t, np.array(self._q).reshape(-1, 4), seed=self.seed)
+            idx = np.clip(np.searchsorted(q_t, t + 1e-9, side="right") - 1, 0, len(q_t) - 1)
+            sensor_rec = sensor[idx].reshape(-1, 2, 2)
+        else:
+            sensor_rec = series["q_rad"].copy()
+        return Trajectory(body_names=list(self.body_names), sensor_q_rad=sensor_rec,
+                          first_contact_t_s=self.first_t.copy(), first_contact_m=self.first_p.copy(),
+                          outcome=outcome, reason=reason, metrics={k: float(v) for k, v in metrics.items()},
+                          metadata=self._metadata(trial), **series)
+
+    def _metadata(self, trial: str) -> dict[str, Any]:
+        rc = self.recipe
+        return {
+            "engine": "mujoco", "mujoco_version": mujoco.__version__,
+            "design": self.design.to_dict(), "mechanism": self.mechanism,
+            "object": self.object_model.name if self.object_model else None, "trial": trial, "seed": self.seed,
+            "time_step_s": self.dt, "solver_iterations": rc.iterations,
+            "recipe": {"integrator": rc.integrator, "solver": rc.solver, "cone": rc.cone, "impratio": rc.impratio,
+                       "noslip_iterations": rc.noslip_iterations, "tolerance": rc.tolerance,
+                       "contact_solref": list(CONTACT_SOLREF), "limit_timeconst_s": rc.limit_timeconst_s},
+            "record_period_s": RECORD_PERIOD_S, "table": "MuJoCo plane at z = 0",
+            "object_shape": "the object's convex collision pieces, each thinned to at most "
+                            f"{MAX_HULL_VERTICES} hull vertices", "physics_steps": self.steps,
+            "object_hull_deviation_mm": (self.object_model.hull_deviation_m * 1e3) if self.object_model else 0.0,
+            "max_joint_limit_violation_rad": self.max_limit_violation_rad,
+            "pose_frame": "MJCF body frame = URDF link frame (object: mesh frame, origin at the resting base centre)",
+            "max_tendon_force_n": self.max_force_n, "approach": self.approach,
+            "palm_start_m": [float(v) for v in self.mount_pos],
+        }
+
+
+def _wxyz_to_matrix(q: np.ndarray) -> np.ndarray:
+    """(T, 4) unit quaternions wxyz to (T, 3, 3) rotation matrices."""
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
+    ], axis=1)
