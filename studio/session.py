@@ -36,6 +36,7 @@ from studio.design import (
 from studio.errors import DesignError, JobCancelledError, ObjectError, StudioError
 from studio.mechanism import FingerMechanism, MotorModel
 from studio.planar import PlanarClosing, close_against_outline
+from studio.sim.trajectory import ENGINES as ENGINES  # light (numpy): the engines simulate may use
 
 #: Environment variable that overrides where designs are autosaved and saved by name.
 DESIGNS_DIR_ENV = "GRIPPER_STUDIO_DESIGNS_DIR"
@@ -349,6 +350,7 @@ class Session:
         self._uploaded: dict[str, Any] = {}
         #: How the gripper meets the object in a trial: "top" (pointing down) or "side".
         self.approach = "top"
+        self._engine = "pybullet"
         self._runs: list[_Run] = []
         self._replay: Replay | None = None
         self._comparison: list[dict[str, str]] | None = None
@@ -619,6 +621,17 @@ class Session:
 
     # ------------------------------------------------------------ simulation
 
+    @property
+    def engine(self) -> str:
+        """The physics engine of simulate and compare: "pybullet" (default) or "mujoco"."""
+        return self._engine
+
+    @engine.setter
+    def engine(self, name: str) -> None:
+        if name not in ENGINES:
+            raise StudioError(f"engine {name!r} is unknown; choose one of: {', '.join(ENGINES)}")
+        self._engine = name
+
     def simulate(self, trial: str = "close", *, mechanism: str | None = None, seed: int = 0,
                  progress: Callable[[float], None] | None = None, cancel: CancelFn | None = None) -> Any:
         """Run one physics trial of the current design on the current object; it becomes the replay.
@@ -638,7 +651,7 @@ class Session:
         obj = self._require_object("simulate")
         layout = self.layout()
         traj = run_trial(self._design, obj, trial, mechanism=mechanism, seed=seed, progress=progress,
-                         cancel=cancel, approach=self.approach)
+                         cancel=cancel, approach=self.approach, engine=self._engine)
         assert layout.object_mesh is not None
         self._runs = [_Run(traj.metadata.get("mechanism", ""), self._design, layout.object_mesh, traj,
                            np.zeros(3))]
@@ -666,7 +679,7 @@ class Session:
                     progress((i + f) / len(MECHANISMS))
 
             traj = run_trial(d, obj, trial, mechanism=mech, seed=seed, progress=part_progress, cancel=cancel,
-                             approach=self.approach)
+                             approach=self.approach, engine=self._engine)
             offset = np.array([(i - (len(MECHANISMS) - 1) / 2) * spacing, 0.0, 0.0])
             runs.append(_Run(mech, d, layout.object_mesh, traj, offset))
             rows.append({"mechanism": mech, "outcome": traj.outcome, "reason": traj.reason})

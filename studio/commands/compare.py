@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
+from typing import Any
 
 from studio.cli import UsageError, add_design_options, add_json_option, design_from_args, emit
 from studio.design import MECHANISMS
+from studio.sim.trajectory import ENGINES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,6 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--trial", choices=("close", "lift", "pick_place"), default="lift")
     p.add_argument("--approach", choices=("top", "side"), default="top",
                    help="top: pointing down, elongated objects lying; side: upright objects, horizontal gripper")
+    p.add_argument("--engine", choices=(*ENGINES, "both"), default="pybullet",
+                   help="physics engine; both: every trial in pybullet and MuJoCo, where the verdicts agree, "
+                   "each disagreement re-run at half step (close and lift)")
     p.add_argument("--seed", type=int, default=0, help="first seed")
     p.add_argument("--seeds", type=int, default=1, metavar="N",
                    help="run every cell with N seeds (seed .. seed+N-1); marginal grasps differ between seeds")
@@ -49,16 +55,40 @@ def _compare(args: argparse.Namespace) -> int:
         raise UsageError(f"--seeds {args.seeds}: need at least 1")
     objects = _names(args.objects, object_names(), "object")
     mechanisms = _names(args.mechanisms, list(MECHANISMS), "mechanism")
+    if args.engine == "both":
+        return _cross_check(args, design, objects, mechanisms)
     with progress_bar(f"compare {args.trial}", enabled=not args.json) as update:
         result = compare(design, objects, mechanisms, trial=args.trial, seeds=range(args.seed, args.seed + args.seeds),
-                         workers=args.workers,
-                         approach=args.approach,
-                         progress=update)
+                         workers=args.workers, approach=args.approach, progress=update, engine=args.engine)
     files = {k: str(v) for k, v in result.save(args.out).items()} if args.out else {}
-    data = {"trial": result.trial, "approach": result.approach, "objects": result.objects,
+    data = {"trial": result.trial, "approach": result.approach, "engine": args.engine, "objects": result.objects,
             "mechanisms": result.mechanisms, "counts": result.counts(), "rows": result.rows, "files": files}
     human = result.markdown() + "\n" + result.summary()
     if files:
         human += "\n" + "\n".join(f"wrote {v}" for v in files.values())
     emit(args, data, human)
+    return 0
+
+
+def _cross_check(args: argparse.Namespace, design: Any, objects: list[str], mechanisms: list[str]) -> int:
+    from studio.commands.batch import progress_bar
+    from studio.design import write_atomic
+    from studio.sim.crosscheck import cross_check
+
+    if args.trial not in ("close", "lift"):
+        raise UsageError(f"--engine both --trial {args.trial}: MuJoCo runs close and lift only")
+    with progress_bar(f"cross-check {args.trial}", enabled=not args.json) as update:
+        result = cross_check(design, objects, mechanisms, trial=args.trial,
+                             seeds=range(args.seed, args.seed + args.seeds), workers=args.workers,
+                             approach=args.approach, progress=update)
+    agree, total = result.agreement()
+    summary = result.summary()
+    files = {"summary": str(write_atomic(Path(args.out) / "crosscheck.txt", summary + "\n"))} if args.out else {}
+    data = {"trial": result.trial, "engine": "both", "agree": agree, "total": total,
+            "squeeze_ratio_mujoco_over_pybullet": result.squeeze_ratio(), "rows": result.rows,
+            "disagreements": [{"object": d.object_name, "mechanism": d.mechanism, "seed": d.seed,
+                               "outcome": d.outcome, "half_step": d.halved, "squeeze_n": d.squeeze_n,
+                               "cause": d.cause, "reason": d.reason} for d in result.disagreements],
+            "files": files}
+    emit(args, data, summary + "".join(f"\nwrote {v}" for v in files.values()))
     return 0

@@ -8,6 +8,7 @@ from typing import Any
 
 from studio.cli import add_design_options, add_json_option, design_from_args, emit
 from studio.design import MECHANISMS
+from studio.sim.trajectory import ENGINES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,6 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--approach", choices=("top", "side"), default="top",
                    help="top: pointing down, elongated objects lying (default); side: upright object, "
                    "gripper horizontal next to it (close and lift)")
+    p.add_argument("--engine", choices=ENGINES, default="pybullet",
+                   help="physics engine: pybullet (default) or mujoco (close and lift; see docs/mujoco.md)")
     p.add_argument("--seed", type=int, default=0, help="placement jitter and sensor noise seed")
     p.add_argument("--out", metavar="FILE.npz", default=None, help="save the trajectory here")
     add_json_option(p)
@@ -51,12 +54,14 @@ def _simulate(args: argparse.Namespace) -> int:
     show_bar = not args.json and sys.stderr.isatty()
     with _bar(f"{args.trial} {getattr(obj, 'name', 'object')}", show_bar) as update:
         traj = run_trial(design, obj, args.trial, mechanism=args.mechanism, seed=args.seed, progress=update,
-                         approach=args.approach)
+                         approach=args.approach, engine=args.engine)
     data = traj.summary()
     if args.out:
         data["file"] = str(traj.save(args.out))
     m = ", ".join(f"{k} {v:.3g}" for k, v in traj.metrics.items())
-    human = (f"{data['trial']} {data['object']} ({data['mechanism']}, seed {data['seed']}): {traj.outcome}\n"
+    data["engine"] = args.engine
+    human = (f"{data['trial']} {data['object']} ({data['mechanism']}, {args.engine}, seed {data['seed']}): "
+             f"{traj.outcome}\n"
              f"  {traj.reason}\n  {m}" + (f"\n  saved {data['file']}" if args.out else ""))
     emit(args, data, human)
     return 0

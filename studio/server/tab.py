@@ -26,6 +26,7 @@ from studio.server.replay import replay_html
 from studio.server.scene import StudioView
 from studio.server.worker import SessionWorker
 from studio.session import (
+    ENGINES,
     MAX_UPLOAD_BYTES,
     TRIALS,
     Change,
@@ -186,6 +187,10 @@ class StudioTab:
             self.approach.on_update(lambda _e: self._submit("object", self._select_object))
         with gui.add_folder("Physics"):
             self.trial: Any = gui.add_dropdown("Trial", TRIALS, initial_value="close")
+            self.engine: Any = gui.add_dropdown("Engine", ENGINES, initial_value=self.session.engine,
+                                                hint="pybullet (default) or MuJoCo (native tendons, faster; "
+                                                "close and lift)")
+            self.engine.on_update(lambda _e: self._submit("engine", self._select_engine))
             self.simulate_button = gui.add_button("Simulate", icon=viser.Icon.PLAYER_PLAY, color="orange")
             self.simulate_button.on_click(lambda _e: self._start_job("simulate", self._simulate))
             self.compare_button = gui.add_button("Compare mechanisms", icon=viser.Icon.LAYOUT_COLUMNS,
@@ -427,6 +432,9 @@ class StudioTab:
             for b in buttons:
                 b.disabled = False
             self.cancel_button.disabled = True
+
+    def _select_engine(self) -> None:
+        self.session.engine = self.engine.value
 
     def _simulate(self) -> None:
         trial = self.trial.value

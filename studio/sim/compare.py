@@ -19,7 +19,7 @@ from typing import Any
 from studio.design import MECHANISMS, GripperDesign, write_atomic
 from studio.errors import SimulationError, StudioError
 
-COLUMNS = ("object", "mass_g", "mechanism", "trial", "approach", "seed", "outcome", "reason", "first_contact",
+COLUMNS = ("object", "mass_g", "mechanism", "engine", "trial", "approach", "seed", "outcome", "reason", "first_contact",
            "squeeze_n", "slip_mm", "displacement_mm", "limit_violation_rad", "sim_s", "error")
 
 
@@ -33,6 +33,8 @@ class Cell:
     trial: str
     seed: int
     approach: str = "top"
+    engine: str = "pybullet"
+    time_step_s: float | None = None  # None: the engine's recipe
 
 
 def run_cell(cell: Cell) -> dict[str, Any]:
@@ -44,9 +46,10 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     design = design_from_mapping(cell.design)
     obj = get_object(cell.object_name)
     row: dict[str, Any] = {"object": cell.object_name, "mass_g": obj.mass_g, "mechanism": cell.mechanism,
-                           "trial": cell.trial, "approach": cell.approach, "seed": cell.seed}
+                           "engine": cell.engine, "trial": cell.trial, "approach": cell.approach, "seed": cell.seed}
     try:
-        traj = run_trial(design, obj, cell.trial, mechanism=cell.mechanism, seed=cell.seed, approach=cell.approach)
+        traj = run_trial(design, obj, cell.trial, mechanism=cell.mechanism, seed=cell.seed, approach=cell.approach,
+                         engine=cell.engine, time_step_s=cell.time_step_s)
     except SimulationError as exc:
         row.update(outcome="error", reason="", error=str(exc))
         return row
@@ -60,7 +63,8 @@ def run_cell(cell: Cell) -> dict[str, Any]:
         slip_mm=round(m["slip_mm"], 2) if "slip_mm" in m else "",
         displacement_mm=round(m.get("displacement_mm", float("nan")), 2),
         limit_violation_rad=round(float(traj.metadata["max_joint_limit_violation_rad"]), 3),
-        sim_s=round(float(traj.t_s[-1]), 2), error="")
+        sim_s=round(float(traj.t_s[-1]), 2), error="", time_step_s=float(traj.metadata["time_step_s"]),
+        squeeze_n_fingers=(m.get("squeeze_n_finger_0", 0.0), m.get("squeeze_n_finger_1", 0.0)))
     return row
 
 
@@ -134,7 +138,8 @@ class Comparison:
 
 def compare(design: GripperDesign, objects: Sequence[str], mechanisms: Sequence[str] = MECHANISMS, *,
             trial: str = "lift", seeds: Sequence[int] = (0,), workers: int | None = None,
-            progress: Callable[[int, int], None] | None = None, approach: str = "top") -> Comparison:
+            progress: Callable[[int, int], None] | None = None, approach: str = "top",
+            engine: str = "pybullet") -> Comparison:
     """Run every mechanism on every object and collect the table.
 
     Args:
@@ -145,6 +150,7 @@ def compare(design: GripperDesign, objects: Sequence[str], mechanisms: Sequence[
         seeds: every (object, mechanism) runs once per seed (placement jitter, sensor noise).
         workers: worker processes (None: one per CPU; 0/1: in this process).
         approach: "top" or "side" (see `run_trial`).
+        engine: "pybullet" or "mujoco" (`studio.sim.crosscheck` runs both).
         progress: `progress(done, total)` after each cell.
     """
     from studio.engine import make_runner
@@ -152,7 +158,8 @@ def compare(design: GripperDesign, objects: Sequence[str], mechanisms: Sequence[
     bad = [m for m in mechanisms if m not in MECHANISMS]
     if bad:
         raise StudioError(f"mechanism {bad[0]!r} is unknown; choose from: {', '.join(MECHANISMS)}")
-    cells = [Cell(design.to_dict(), o, m, trial, sd, approach) for o in objects for m in mechanisms for sd in seeds]
+    cells = [Cell(design.to_dict(), o, m, trial, sd, approach, engine)
+             for o in objects for m in mechanisms for sd in seeds]
     with make_runner(workers=workers) as runner:
         rows = runner.map(run_cell, cells, progress=progress)
     return Comparison(list(rows), list(objects), list(mechanisms), trial, approach)

@@ -19,6 +19,8 @@ import numpy as np
 from studio.design import write_atomic
 from studio.errors import SimulationError
 
+#: Physics engines that produce trajectories (pybullet is the default; see studio.sim.trial).
+ENGINES: tuple[str, ...] = ("pybullet", "mujoco")
 #: Outcomes a trial can report.
 OUTCOMES = ("held", "caged", "ejected", "missed", "dropped", "placed", "not_placed")
 

@@ -30,11 +30,10 @@ from studio.sim.layout import placed_object as placed_object
 from studio.sim.outcome import CONTACT_FORCE_N as CONTACT_FORCE_N
 from studio.sim.outcome import EJECT_DISPLACEMENT_MM as EJECT_DISPLACEMENT_MM
 from studio.sim.outcome import CloseEvidence, LiftEvidence, classify_close, classify_lift, fingers_pressing
+from studio.sim.trajectory import ENGINES as ENGINES
 from studio.sim.trajectory import Trajectory
 
 TRIALS = ("close", "lift", "pick_place")
-#: Physics engines a trial can run in (pybullet is the default and the one pick_place needs).
-ENGINES = ("pybullet", "mujoco")
 
 #: Replay sampling period (the studio animates at this rate).
 RECORD_PERIOD_S = 0.01
@@ -414,7 +413,7 @@ class Scene:
             "object_hull_deviation_mm": (self.object_model.hull_deviation_m * 1e3) if self.object_model else 0.0,
             "max_joint_limit_violation_rad": self.max_limit_violation_rad,
             "pose_frame": "URDF link frame (object: mesh frame, origin at the resting base centre)",
-            "max_tendon_force_n": self.drives[0].max_force_n, "approach": self.approach,
+            "engine": "pybullet", "max_tendon_force_n": self.drives[0].max_force_n, "approach": self.approach,
             "palm_start_m": [float(v) for v in self.mount_pos],
         }
         meta.update(extra_meta or {})
@@ -551,7 +550,8 @@ def _lift(scene: Scene, progress: ProgressFn | None, cancel: CancelFn | None) ->
 
 def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanism: str | None = None,
               seed: int = 0, progress: ProgressFn | None = None, cancel: CancelFn | None = None,
-              approach: str = "top", solver_iterations: int | None = None, engine: str = "pybullet") -> Trajectory:
+              approach: str = "top", solver_iterations: int | None = None, engine: str = "pybullet",
+              time_step_s: float | None = None) -> Trajectory:
     """Simulate one trial of a design on an object and return its recorded Trajectory.
 
     Args:
@@ -571,6 +571,8 @@ def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanis
             for batch work that has checked its outcomes against the recipe.
         engine: "pybullet" (default) or "mujoco" (`studio.sim.mujoco_trial`: close and lift; the
             same Trajectory, outcome rules and replay).
+        time_step_s: override the engine's physics step (the cross-check halves it to tell a
+            marginal verdict from a robust one).
 
     Raises:
         SimulationError: the physics diverged or the scene could not be built.
@@ -584,7 +586,7 @@ def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanis
         from studio.sim.mujoco_trial import run_mujoco_trial
 
         return run_mujoco_trial(design, obj, trial, mechanism=mechanism, seed=seed, progress=progress,
-                                cancel=cancel, approach=approach)
+                                cancel=cancel, approach=approach, time_step_s=time_step_s)
     if trial == "pick_place":
         from studio.sim.pick_place import run_pick_place
 
@@ -595,7 +597,9 @@ def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanis
     its = pbw.SOLVER_ITERATIONS if solver_iterations is None else int(solver_iterations)
     if its < 1:
         raise SimulationError(f"solver_iterations={its} must be at least 1")
-    scene = Scene(design, obj, mechanism=mechanism, seed=seed, approach=approach, solver_iterations=its)
+    dt = pbw.TIME_STEP_S if time_step_s is None else float(time_step_s)
+    scene = Scene(design, obj, mechanism=mechanism, seed=seed, approach=approach, solver_iterations=its,
+                  time_step_s=dt)
     try:
         p_close = _progress_slice(progress, 0.0, 0.5 if trial == "lift" else 1.0)
         outcome, reason, metrics = _close(scene, p_close, cancel)
