@@ -65,7 +65,7 @@ class Recipe:
     impratio: float = 10.0
     noslip_iterations: int = 0
     iterations: int = 50
-    tolerance: float = 1e-8
+    tolerance: float = 1e-6
     #: Joint-limit and coupling softness (time constant, damping ratio); MuJoCo needs the time
     #: constant ≥ 2·dt. MuJoCo scales a constraint's stiffness with the inertia it acts on, so on
     #: these light links its default impedance (0.9 … 0.95) let the coupled network's distal stray

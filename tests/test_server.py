@@ -264,6 +264,18 @@ def test_simulate_shows_the_outcome_then_play_sends_the_replay_poses(app, client
     assert tab.player.time.value == pytest.approx(tab.player.time.max)
 
 
+def test_choosing_mujoco_in_the_simulate_tab_runs_the_trial_in_mujoco_and_replays_it(app, client):
+    tab = _tab(app)
+    client.set_value("Engine", "mujoco")
+    client.wait_for(lambda: tab.session.engine == "mujoco")
+    client.click("Simulate")
+    client.wait_for(lambda: tab.session.replay is not None, timeout=120)
+    tab.worker.wait_idle()
+    traj = tab.session.last_trajectory
+    assert traj.metadata["engine"] == "mujoco" and traj.outcome in tab.outcome.content
+    client.wait_for(lambda: _positions(client, "/replay/finger_0_distal"), timeout=60)
+
+
 def test_scrubbing_the_replay_time_poses_every_body_at_that_frame(app, client):
     tab = _simulated(app, client)
     replay = tab.session.replay
