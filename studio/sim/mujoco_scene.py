@@ -201,6 +201,11 @@ class MjScene:
         self._forces: tuple[np.ndarray, np.ndarray, float] | None = None
         self._forces_at = -1
         self._object_body = bid("object") if self.object_model is not None else -2
+        # [object geom, phalanx geom] -> the phalanx's role, −1 for every other pair
+        self._geom_object_role = np.full((m.ngeom, m.ngeom), -1, dtype=int)
+        on_object = self._geom_body == self._object_body
+        roles = self._role[self._geom_body]
+        self._geom_object_role[np.ix_(on_object, roles >= 0)] = roles[roles >= 0][None, :]
         self._gripper_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] not in (0, self._object_body)
                                and m.geom_contype[g] and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
 
@@ -283,10 +288,15 @@ class MjScene:
         return contact, idx, other
 
     def _note_first_contacts(self) -> None:
-        contact, idx, other = self._object_contacts()
-        roles = self._role[other]
-        for k, role in zip(idx[roles >= 0], roles[roles >= 0], strict=True):
-            i, j = divmod(int(role), 2)
+        contact = self.data.contact
+        geoms = contact.geom
+        # role of the phalanx in a contact with the object (−1: none); one lookup per geom pair
+        role = np.maximum(self._geom_object_role[geoms[:, 0], geoms[:, 1]],
+                          self._geom_object_role[geoms[:, 1], geoms[:, 0]])
+        if role.max() < 0:
+            return
+        for k in np.nonzero(role >= 0)[0]:
+            i, j = divmod(int(role[k]), 2)
             if math.isnan(self.first_t[i, j]) and contact.dist[k] < 0:
                 self.first_t[i, j] = self.t
                 self.first_p[i, j] = contact.pos[k]
