@@ -293,13 +293,16 @@ class MjScene:
         # role of the phalanx in a contact with the object (−1: none); one lookup per geom pair
         role = np.maximum(self._geom_object_role[geoms[:, 0], geoms[:, 1]],
                           self._geom_object_role[geoms[:, 1], geoms[:, 0]])
-        if role.max() < 0:
+        untouched = np.isnan(self.first_t.ravel())
+        new = (role >= 0) & untouched[np.maximum(role, 0)]
+        if not new.any():
             return
-        for k in np.nonzero(role >= 0)[0]:
+        dist, pos = contact.dist, contact.pos
+        for k in np.nonzero(new)[0]:
             i, j = divmod(int(role[k]), 2)
-            if math.isnan(self.first_t[i, j]) and contact.dist[k] < 0:
+            if math.isnan(self.first_t[i, j]) and dist[k] < 0:
                 self.first_t[i, j] = self.t
-                self.first_p[i, j] = contact.pos[k]
+                self.first_p[i, j] = pos[k]
 
     def contact_forces(self) -> tuple[np.ndarray, np.ndarray, float]:
         """Summed normal force per finger link, force-weighted contact point, palm+knuckle force.
