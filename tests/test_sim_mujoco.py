@@ -104,3 +104,13 @@ def test_cross_check_pairs_every_trial_of_both_engines():
     agree, total = result.agreement()
     assert total == 1 and agree + len(result.disagreements) == 1
     assert "verdicts agree in" in result.summary()
+
+
+def test_compare_with_both_engines_prints_the_agreement(capsys):
+    argv = ["compare", "--engine", "both", "--objects", "tennis_ball", "--mechanisms", "movable_pulley",
+            "--trial", "close", "--workers", "0", "--json"]
+    assert main(argv) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["engine"] == "both" and data["total"] == 1
+    assert len(data["disagreements"]) == data["total"] - data["agree"]
+    assert main(["compare", "--engine", "both", "--objects", "tennis_ball", "--trial", "pick_place"]) == 2
