@@ -67,7 +67,7 @@ from studio.errors import DesignError, StudioError
 RESULT_VERSION = 1
 
 OUTPUT_KINDS: tuple[str, ...] = ("derived", "export", "quality", "trials")
-EXPORT_FORMATS: tuple[str, ...] = ("stl", "3mf", "urdf", "zip")
+EXPORT_FORMATS: tuple[str, ...] = ("stl", "3mf", "urdf", "mjcf", "zip")
 COMBINE_MODES: tuple[str, ...] = ("grid", "zip")
 
 
