@@ -22,6 +22,7 @@ from cad.urdf import urdf_package_files
 from studio.design import GripperDesign, design_to_text
 from studio.errors import GeometryError
 from studio.files import write_atomic
+from studio.firmware import firmware_files
 
 FORMATS: tuple[str, ...] = ("stl", "3mf", "urdf", "mjcf", "zip")
 PLATE_GAP_MM = 6.0
@@ -153,7 +154,8 @@ def export_mjcf_files(design: GripperDesign, resolution: str = "draft") -> dict[
 
 def export_zip_bytes(design: GripperDesign, resolution: str = "print") -> bytes:
     """Everything in one zip: STLs, the 3MF plate, the URDF and MJCF packages, the BOM (CSV,
-    Markdown), the print checks and the design file (TOML)."""
+    Markdown), the print checks, the design file (TOML) and the grasp estimator's firmware
+    parameters."""
     buf = io.BytesIO()
     items = bill_of_materials(design)
     with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as z:
@@ -169,6 +171,8 @@ def export_zip_bytes(design: GripperDesign, resolution: str = "print") -> bytes:
         z.writestr("bom.md", bom_markdown(items))
         z.writestr("print_checks.txt", format_checks(check_parts(design, resolution)) + "\n")
         z.writestr("design.toml", design_to_text(design, "toml"))
+        for name, data in firmware_files(design).items():
+            z.writestr(f"firmware/{name}", data)
     return buf.getvalue()
 
 

@@ -19,7 +19,7 @@ from studio.files import describe_os_error
 
 #: Subcommand modules under studio/commands, in the order `studio --help` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
-    "design", "serve", "batch", "objects", "simulate", "compare", "export", "plan", "optimise",
+    "design", "serve", "batch", "objects", "simulate", "compare", "export", "plan", "optimise", "sensing",
 )
 
 
