@@ -69,7 +69,7 @@ from studio.jsonable import json_default
 RESULT_VERSION = 1
 
 OUTPUT_KINDS: tuple[str, ...] = ("derived", "export", "quality", "trials")
-EXPORT_FORMATS: tuple[str, ...] = ("stl", "3mf", "urdf", "zip")
+EXPORT_FORMATS: tuple[str, ...] = ("stl", "3mf", "urdf", "mjcf", "zip")
 COMBINE_MODES: tuple[str, ...] = ("grid", "zip")
 
 #: The largest sweep file read, and the most designs a sweep may ask for even with max_designs raised.

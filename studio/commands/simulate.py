@@ -11,6 +11,7 @@ from studio.cli import add_design_options, add_json_option, design_from_args, em
 from studio.commands.progress import progress_bar
 from studio.design import MECHANISMS
 from studio.files import prepare_output_file
+from studio.sim.trajectory import ENGINES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -31,6 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--approach", choices=("top", "side"), default="top",
                    help="top: pointing down, elongated objects lying (default); side: upright object, "
                    "gripper horizontal next to it (close and lift)")
+    p.add_argument("--engine", choices=ENGINES, default="pybullet",
+                   help="physics engine: pybullet (default) or mujoco (close and lift; see docs/mujoco.md)")
     p.add_argument("--seed", type=seed_value, default=0, help="placement jitter and sensor noise seed")
     p.add_argument("--out", type=output_path, metavar="FILE.npz", default=None, help="save the trajectory here")
     add_json_option(p)
@@ -60,13 +63,15 @@ def _simulate(args: argparse.Namespace) -> int:
     with progress_bar(label, show_bar, transient=True, counts=False) as update:
         traj = run_trial(design, obj, args.trial, mechanism=args.mechanism, seed=args.seed,
                          progress=(lambda fraction: update(fraction, 1.0)) if show_bar else None,
-                         approach=args.approach)
+                         approach=args.approach, engine=args.engine)
     data = traj.summary()
     data["estimator"] = _estimator_verdict(traj)
     if args.out:
         data["file"] = str(traj.save(args.out))
     m = ", ".join(f"{k} {v:.3g}" for k, v in traj.metrics.items())
-    human = (f"{data['trial']} {data['object']} ({data['mechanism']}, seed {data['seed']}): {traj.outcome}\n"
+    data["engine"] = args.engine
+    human = (f"{data['trial']} {data['object']} ({data['mechanism']}, {args.engine}, seed {data['seed']}): "
+             f"{traj.outcome}\n"
              f"  {traj.reason}\n  {m}" + (f"\n  saved {data['file']}" if args.out else "")
              + (f"\n  sensors say: {data['estimator']['outcome']} ({data['estimator']['reason']})"
                 if data["estimator"] else ""))
