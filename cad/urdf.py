@@ -27,6 +27,7 @@ from cad.check import pla_mass_g, stl_bytes
 from cad.part import Part, build_parts
 from cad.primitive import apply, box, to_trimesh
 from studio.design import GripperDesign, write_atomic
+from studio.files import user_dir
 from studio.mechanism import MotorModel
 
 ROBOT_NAME = "gripper_studio_gripper"
@@ -215,11 +216,7 @@ _KEEP_RECENT_S = 600.0
 
 def cache_dir() -> Path:
     """$GRIPPER_STUDIO_CACHE_DIR, else $XDG_CACHE_HOME (or ~/.cache)/gripper-studio."""
-    env = os.environ.get(CACHE_DIR_ENV)
-    if env:
-        return Path(env).expanduser()
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "gripper-studio"
+    return user_dir(CACHE_DIR_ENV, "XDG_CACHE_HOME", ".cache")
 
 
 def cached_urdf_package(design: GripperDesign, resolution: str = "draft", root: Path | None = None) -> Path:

@@ -19,6 +19,7 @@ import trimesh
 
 from objects.household import HouseholdObject
 from studio.errors import ObjectError
+from studio.files import user_dir
 
 #: Environment variable that overrides the folder of the user's objects.
 OBJECTS_DIR_ENV = "GRIPPER_STUDIO_OBJECTS_DIR"
@@ -30,11 +31,7 @@ _MESH = "mesh.stl"
 
 def user_objects_dir() -> Path:
     """$GRIPPER_STUDIO_OBJECTS_DIR, else $XDG_DATA_HOME (or ~/.local/share)/gripper-studio/objects."""
-    env = os.environ.get(OBJECTS_DIR_ENV)
-    if env:
-        return Path(env).expanduser()
-    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
-    return Path(base) / "gripper-studio" / "objects"
+    return user_dir(OBJECTS_DIR_ENV, "XDG_DATA_HOME", ".local/share", "objects")
 
 
 class UserLibrary:

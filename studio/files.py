@@ -26,6 +26,18 @@ _TMP_RE = re.compile(r"^\..+\.(\d+)\.[a-z0-9_]{8}\.tmp$")
 _OLD_TMP_RE = re.compile(r"^\..+\.[a-z0-9_]{8}\.(tmp|partial)$")
 
 
+def user_dir(env_var: str, xdg_var: str, fallback: str, *parts: str) -> Path:
+    """A folder of the user's: $env_var if set, else $xdg_var (or ~/fallback)/gripper-studio/parts...
+
+    E.g. `user_dir("GRIPPER_STUDIO_DESIGNS_DIR", "XDG_DATA_HOME", ".local/share", "designs")`.
+    """
+    env = os.environ.get(env_var)
+    if env:
+        return Path(env).expanduser()
+    base = os.environ.get(xdg_var) or str(Path.home() / fallback)
+    return Path(base, "gripper-studio", *parts)
+
+
 class FileError(StudioError, OSError):
     """A file could not be read or written: names the path and the reason."""
 

@@ -35,7 +35,7 @@ from studio.design import (
     write_atomic,
 )
 from studio.errors import DesignError, JobCancelledError, ObjectError, StudioError
-from studio.files import remove_stale_temporaries
+from studio.files import remove_stale_temporaries, user_dir
 from studio.mechanism import FingerMechanism, MotorModel
 from studio.planar import PlanarClosing, close_against_outline
 from studio.sim.trajectory import ENGINES as ENGINES  # light (numpy): the engines simulate may use
@@ -71,11 +71,7 @@ CancelFn = Callable[[], bool]
 
 def default_designs_dir() -> Path:
     """The designs folder: $GRIPPER_STUDIO_DESIGNS_DIR, else $XDG_DATA_HOME (or ~/.local/share)/gripper-studio."""
-    env = os.environ.get(DESIGNS_DIR_ENV)
-    if env:
-        return Path(env).expanduser()
-    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
-    return Path(base) / "gripper-studio" / "designs"
+    return user_dir(DESIGNS_DIR_ENV, "XDG_DATA_HOME", ".local/share", "designs")
 
 
 class DesignStore:
