@@ -34,3 +34,8 @@ class GraspError(StudioError):
 class JobCancelledError(StudioError):
     """A long job was cancelled by its caller."""
 
+
+
+class SimulationDivergedError(SimulationError):
+    """The physics left its valid range (a joint far past its stop, a body out of the world): the trial's
+    verdict is `diverged`, with this message as its reason."""

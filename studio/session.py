@@ -249,8 +249,25 @@ def format_outcome(traj: Any) -> str:
     meta = traj.metadata
     head = (f"**{traj.outcome}** — {meta.get('trial', '?')} trial, {meta.get('mechanism', '?')}, "
             f"{meta.get('object', '?')}")
-    metrics = ", ".join(f"{k} {v:.3g}" for k, v in traj.metrics.items() if isinstance(v, int | float))
-    return f"{head}\n\n{traj.reason}" + (f"\n\n<small>{metrics}</small>" if metrics else "")
+    numbers = (meta.get("verdict") or {}).get("numbers") or {}
+    shown = [f"{_NUMBER_LABELS[k]} {v:.3g}" for k, v in numbers.items() if v is not None and k in _NUMBER_LABELS]
+    decided = ("\n\n*decided by:* " + ", ".join(shown)) if shown else ""
+    check = meta.get("verify")
+    if check:
+        decided += "\n\n*checked at half the time step:* " + " / ".join(check.get("outcomes", []))
+    grasp = meta.get("grasp")
+    start = (f"\n\n*from planned grasp {grasp['index']}* (planner: {', '.join(grasp['planned_links'])})"
+             if grasp else "")
+    metrics = ", ".join(f"{k} {v:.3g}" for k, v in traj.metrics.items()
+                        if isinstance(v, int | float) and k not in numbers)
+    return (f"{head}\n\n{traj.reason}{decided}{start}" + (f"\n\n<small>{metrics}</small>" if metrics else ""))
+
+
+#: The verdict's deciding numbers as the readout names them (studio.sim.outcome.Evidence).
+_NUMBER_LABELS = {"squeeze_n_finger_0": "squeeze finger 0 [N]", "squeeze_n_finger_1": "squeeze finger 1 [N]",
+                  "approach_displacement_mm": "moved along the approach (+ away from the palm) [mm]",
+                  "displacement_mm": "moved [mm]", "contact_lost_s": "contact lost at [s]",
+                  "lifted_mm": "lifted [mm]", "slip_mm": "slip in the palm [mm]"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -620,7 +637,8 @@ class Session:
     # ------------------------------------------------------------ simulation
 
     def simulate(self, trial: str = "close", *, mechanism: str | None = None, seed: int = 0,
-                 progress: Callable[[float], None] | None = None, cancel: CancelFn | None = None) -> Any:
+                 progress: Callable[[float], None] | None = None, cancel: CancelFn | None = None,
+                 grasp: int | None = None, verify: bool = False) -> Any:
         """Run one physics trial of the current design on the current object; it becomes the replay.
 
         Args:
@@ -629,33 +647,47 @@ class Session:
             seed: placement jitter and sensor noise seed.
             progress: called with the fraction done (0..1).
             cancel: polled during the run; True raises JobCancelledError.
+            grasp: start from grasp `grasp` of the planned pool (`pool`), on its object as planned,
+                with the design the pool was planned with, instead of the approach preset.
+            verify: rerun at half the time step; a changed outcome is `marginal`.
 
         Returns:
             The Trajectory.
         """
         from studio.sim.trial import run_trial
 
-        obj = self._require_object("simulate")
-        layout = self.layout()
-        traj = run_trial(self._design, obj, trial, mechanism=mechanism, seed=seed, progress=progress,
-                         cancel=cancel, approach=self.approach)
-        assert layout.object_mesh is not None
-        self._runs = [_Run(traj.metadata.get("mechanism", ""), self._design, layout.object_mesh, traj,
-                           np.zeros(3))]
+        design, obj, mesh, start = self._trial_setup("simulate", grasp)
+        traj = run_trial(design, obj, trial, mechanism=mechanism, seed=seed, progress=progress,
+                         cancel=cancel, approach=self.approach, start=start, verify=verify)
+        self._runs = [_Run(traj.metadata.get("mechanism", ""), design, mesh, traj, np.zeros(3))]
         self._replay = _build_replay(self._runs)
         self._comparison = None
         return traj
 
+    def _trial_setup(self, what: str, grasp: int | None) -> tuple[GripperDesign, Any, trimesh.Trimesh, Any]:
+        """(design, object, object mesh in the replay's object frame, GraspStart or None) for a trial."""
+        if grasp is None:
+            obj = self._require_object(what)
+            layout = self.layout()
+            assert layout.object_mesh is not None
+            return self._design, obj, layout.object_mesh, None
+        from studio.sim.grasp_start import GraspStart
+
+        pool = self._pool
+        if pool is None or len(pool) == 0:
+            raise StudioError(f"no planned grasp to {what}: plan grasps first")
+        start = GraspStart.from_pool(pool, grasp, source="the planned pool")
+        obj = self._pool_objects[start.object_name]
+        return _design_of(pool.metadata.get("design"), self._design), obj, obj.mesh, start
+
     def compare(self, trial: str = "close", *, seed: int = 0, progress: Callable[[float], None] | None = None,
-                cancel: CancelFn | None = None) -> list[dict[str, str]]:
-        """Every mechanism on the current object, side by side along world x; rows of the outcome table."""
+                cancel: CancelFn | None = None, grasp: int | None = None) -> list[dict[str, str]]:
+        """Every mechanism on the current object (or from planned grasp `grasp`, see `simulate`), side by
+        side along world x; rows of the outcome table."""
         from studio.design import MECHANISMS
         from studio.sim.trial import run_trial
 
-        obj = self._require_object("compare")
-        layout = self.layout()
-        assert layout.object_mesh is not None
-        d = self._design
+        d, obj, mesh, start = self._trial_setup("compare", grasp)
         spacing = d.palm_width_mm + d.link_thickness_mm + 2 * d.distal_length_mm + 60.0
         runs, rows = [], []
         for i, mech in enumerate(MECHANISMS):
@@ -666,9 +698,9 @@ class Session:
                     progress((i + f) / len(MECHANISMS))
 
             traj = run_trial(d, obj, trial, mechanism=mech, seed=seed, progress=part_progress, cancel=cancel,
-                             approach=self.approach)
+                             approach=self.approach, start=start)
             offset = np.array([(i - (len(MECHANISMS) - 1) / 2) * spacing, 0.0, 0.0])
-            runs.append(_Run(mech, d, layout.object_mesh, traj, offset))
+            runs.append(_Run(mech, d, mesh, traj, offset))
             rows.append({"mechanism": mech, "outcome": traj.outcome, "reason": traj.reason})
         self._runs = runs
         self._replay = _build_replay(runs)

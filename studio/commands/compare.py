@@ -11,8 +11,9 @@ from studio.design import MECHANISMS
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "compare", help="run every mechanism on every object (the paper's Fig. 13 claim)",
-        description="Simulate the same trial for each mechanism on each object and tabulate held / ejected / "
-        "dropped / missed with the reason. --out DIR writes comparison.csv and comparison.md.")
+        description="Simulate the same trial for each mechanism on each object and tabulate every outcome class "
+        "(held, caged, ejected, pulled_in, dropped, missed, diverged; marginal with --verify) with the "
+        "reason. --out DIR writes comparison.csv and comparison.md.")
     add_design_options(p)
     p.add_argument("--objects", default="all", metavar="all|NAME,…", help="library objects (default: all)")
     p.add_argument("--mechanisms", default="all", metavar="all|M,…", help=f"from {', '.join(MECHANISMS)}")
@@ -22,6 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="first seed")
     p.add_argument("--seeds", type=int, default=1, metavar="N",
                    help="run every cell with N seeds (seed .. seed+N-1); marginal grasps differ between seeds")
+    p.add_argument("--verify", action="store_true",
+                   help="rerun every cell at half the time step and twice the solver iterations; cells whose outcome "
+                   "changes are 'marginal' (the summary counts them)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="worker processes (0 or 1: in this process; default: one per CPU)")
     p.add_argument("--out", metavar="DIR", default=None, help="write comparison.csv and comparison.md here")
@@ -52,12 +56,13 @@ def _compare(args: argparse.Namespace) -> int:
     with progress_bar(f"compare {args.trial}", enabled=not args.json) as update:
         result = compare(design, objects, mechanisms, trial=args.trial, seeds=range(args.seed, args.seed + args.seeds),
                          workers=args.workers,
-                         approach=args.approach,
+                         approach=args.approach, verify=args.verify,
                          progress=update)
     files = {k: str(v) for k, v in result.save(args.out).items()} if args.out else {}
     data = {"trial": result.trial, "approach": result.approach, "objects": result.objects,
-            "mechanisms": result.mechanisms, "counts": result.counts(), "rows": result.rows, "files": files}
-    human = result.markdown() + "\n" + result.summary()
+            "mechanisms": result.mechanisms, "counts": result.counts(), "verify": result.verify,
+            "marginal": result.marginal_count() if result.verify else None, "rows": result.rows, "files": files}
+    human = result.markdown() + "\n" + result.taxonomy_table() + "\n" + result.summary()
     if files:
         human += "\n" + "\n".join(f"wrote {v}" for v in files.values())
     emit(args, data, human)

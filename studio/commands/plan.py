@@ -23,6 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="grasps wanted per object (default 42: the paper's 760 over 18 objects)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="planner seed (default 0)")
     p.add_argument("--mechanism", default=None, metavar="NAME", help="override the design's mechanism")
+    p.add_argument("--lying", action="store_true",
+                   help="plan on the objects as the top-approach trial places them (tall objects laid on their "
+                   "side, e.g. the lying PET bottle); the pool records each object's pose")
     p.add_argument("--out", default=None, metavar="FILE", help="save the pool as .npz")
     p.add_argument("--check-sim", type=int, default=0, metavar="N",
                    help="compare N sampled grasps per object with pybullet close trials (planned on the object "
@@ -57,7 +60,13 @@ def _plan(args: argparse.Namespace) -> int:
     names = _object_names(args.objects)
     start = time.perf_counter()
     with _ProgressBar(len(names), enabled=sys.stderr.isatty() and not args.json) as progress:
-        pool = build_pool(design, names, args.per_object, seed=args.seed, progress=progress)
+        targets: list[Any] = list(names)
+        if args.lying:
+            from objects.library import get_object
+            from studio.sim.layout import placed_object  # numpy only: the trial's placement rule
+
+            targets = [placed_object(get_object(n)) for n in names]
+        pool = build_pool(design, targets, args.per_object, seed=args.seed, progress=progress)
     elapsed = time.perf_counter() - start
     saved = str(pool.save(args.out)) if args.out else None
     rows = [r.to_dict() for r in pool.summary()]

@@ -15,11 +15,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         "simulate", help="run a pybullet trial (close, lift, pick_place) and save the trajectory",
         description="Simulate the gripper on an object: the motor closes the fingers to stall (close), "
         "then lifts and shakes (lift), or an arm picks and places it (pick_place). Prints the outcome "
-        "(held / ejected / missed / dropped / placed) with its reason; --out saves the replay as .npz.")
+        "(held / caged / ejected / pulled_in / dropped / missed / diverged, placed / not_placed; marginal with "
+        "--verify) with its reason and deciding numbers; --out saves the replay as .npz.")
     add_design_options(p)
     what = p.add_mutually_exclusive_group(required=True)
     what.add_argument("--object", metavar="NAME", help="library object (`studio objects list`)")
     what.add_argument("--mesh", metavar="FILE", help="user mesh (STL, OBJ, PLY, …) imported as the object")
+    what.add_argument("--grasp", metavar="POOL.npz:K|all",
+                      help="start from planned grasp K (or every grasp) of a saved pool (`studio plan --out`), on "
+                      "the object as planned, with the pool's design unless --design is given")
     p.add_argument("--mass-g", type=float, default=None, help="mass of a --mesh object in grams")
     p.add_argument("--mechanism", choices=MECHANISMS, default=None, help="tendon network (default: the design's)")
     p.add_argument("--trial", choices=("close", "lift", "pick_place"), default="close")
@@ -27,7 +31,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="top: pointing down, elongated objects lying (default); side: upright object, "
                    "gripper horizontal next to it (close and lift)")
     p.add_argument("--seed", type=int, default=0, help="placement jitter and sensor noise seed")
-    p.add_argument("--out", metavar="FILE.npz", default=None, help="save the trajectory here")
+    p.add_argument("--verify", action="store_true",
+                   help="rerun at half the time step and twice the solver iterations; a changed outcome is 'marginal'")
+    p.add_argument("--out", metavar="FILE.npz", default=None,
+                   help="save the trajectory here (with --grasp POOL:all: a directory, one grasp_K.npz each)")
     add_json_option(p)
     p.set_defaults(handler=_simulate)
 
@@ -46,12 +53,14 @@ def object_from_args(args: argparse.Namespace) -> Any:
 def _simulate(args: argparse.Namespace) -> int:
     from studio.sim.trial import run_trial
 
+    if args.grasp:
+        return _simulate_grasps(args)
     design = design_from_args(args)
     obj = object_from_args(args)
     show_bar = not args.json and sys.stderr.isatty()
     with _bar(f"{args.trial} {getattr(obj, 'name', 'object')}", show_bar) as update:
         traj = run_trial(design, obj, args.trial, mechanism=args.mechanism, seed=args.seed, progress=update,
-                         approach=args.approach)
+                         approach=args.approach, verify=args.verify)
     data = traj.summary()
     if args.out:
         data["file"] = str(traj.save(args.out))
@@ -59,6 +68,50 @@ def _simulate(args: argparse.Namespace) -> int:
     human = (f"{data['trial']} {data['object']} ({data['mechanism']}, seed {data['seed']}): {traj.outcome}\n"
              f"  {traj.reason}\n  {m}" + (f"\n  saved {data['file']}" if args.out else ""))
     emit(args, data, human)
+    return 0
+
+
+def _simulate_grasps(args: argparse.Namespace) -> int:
+    """--grasp POOL.npz:K|all: one trial per planned grasp, from the planned pose."""
+    from pathlib import Path
+
+    from studio.design import apply_overrides, load_design
+    from studio.errors import SimulationError
+    from studio.sim.grasp_start import GraspStart, parse_grasp_spec
+    from studio.sim.trial import run_trial
+
+    pool, indices, path = parse_grasp_spec(args.grasp)
+    many = len(indices) > 1 or args.grasp.endswith(":all")
+    rows: list[dict[str, Any]] = []
+    human: list[str] = []
+    for k in indices:
+        start = GraspStart.from_pool(pool, k, source=path)
+        base = load_design(args.design) if args.design else (start.planned_design() or design_from_args(args))
+        design = apply_overrides(base, args.overrides or [])
+        try:
+            traj = run_trial(design, start.obj(), args.trial, mechanism=args.mechanism, seed=args.seed,
+                             verify=args.verify, start=start)
+        except SimulationError as exc:
+            if not many:
+                raise
+            rows.append({"grasp": k, "object": start.object_name, "outcome": "refused", "reason": str(exc)})
+            human.append(f"grasp {k:4d} {start.object_name:24s} refused: {exc}")
+            continue
+        data = traj.summary() | {"grasp": k, "planned_links": list(start.planned_links)}
+        if args.out:
+            out = Path(args.out) / f"grasp_{k}.npz" if many else Path(args.out)
+            data["file"] = str(traj.save(out))
+        rows.append(data)
+        human.append(f"grasp {k:4d} {start.object_name:24s} {traj.outcome:9s} {traj.reason}"
+                     + (f"\n  saved {data['file']}" if "file" in data else ""))
+    if not many:
+        emit(args, rows[0], human[0])
+        return 0
+    counts: dict[str, int] = {}
+    for r in rows:
+        counts[str(r["outcome"])] = counts.get(str(r["outcome"]), 0) + 1
+    human.append(f"{len(rows)} grasps of {path}: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+    emit(args, {"pool": path, "trial": args.trial, "counts": counts, "grasps": rows}, "\n".join(human))
     return 0
 
 

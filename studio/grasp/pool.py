@@ -230,7 +230,9 @@ def build_pool(design: GripperDesign, objects: Sequence[Any], per_object: int = 
         if progress is not None:
             progress(i + 1, len(targets))
     meta = {"design": design.to_dict(), "seed": int(seed), "per_object": int(per_object),
-            "mechanism": mechanism or design.mechanism}
+            "mechanism": mechanism or design.mechanism,
+            # how each object was posed when planned ("upright" as the library gives it, "on_side")
+            "object_poses": {object_name(t): str(getattr(t, "pose", "upright")) for t in targets}}
     return GraspPool.from_grasps(grasps, names, meta)
 
 

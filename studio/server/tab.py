@@ -166,6 +166,16 @@ class StudioTab:
         self.grasp_progress: Any = gui.add_progress_bar(0.0, animated=True, visible=False)
         self.grasp_index: Any = gui.add_slider("Grasp", min=1, max=2, step=1, initial_value=1, disabled=True)
         self.grasp_index.on_update(lambda _e: self._submit("grasp", self._show_grasp))
+        self.grasp_trial: Any = gui.add_dropdown("Grasp trial", ("lift", "close"), initial_value="lift",
+                                                 hint="close: motor to stall; lift: then lift 100 mm and shake")
+        self.grasp_sim_button = gui.add_button("Simulate this grasp", icon=viser.Icon.PLAYER_PLAY, color="orange",
+                                               disabled=True, hint="start the physics at this planned pose; "
+                                               "the replay plays in the Simulate tab's player")
+        self.grasp_sim_button.on_click(lambda _e: self._start_job("simulate", lambda: self._simulate_grasp(False)))
+        self.grasp_compare_button = gui.add_button("Compare mechanisms from this grasp",
+                                                   icon=viser.Icon.LAYOUT_COLUMNS, disabled=True)
+        self.grasp_compare_button.on_click(lambda _e: self._start_job("compare", lambda: self._simulate_grasp(True)))
+        self.grasp_outcome = gui.add_markdown("")
         back = gui.add_button("Show the design", icon=viser.Icon.PENCIL)
         back.on_click(lambda _e: self._submit("object", self._show_layout))
         self.grasp_info = gui.add_markdown("*Plan grasps to see each grasp's volume and epsilon and the pool's Q.*")
@@ -380,9 +390,11 @@ class StudioTab:
         if len(pool) == 0:
             self.grasp_info.content = "No feasible grasp: the object does not fit this gripper's aperture."
             self.grasp_index.disabled = True
+            self.grasp_sim_button.disabled = self.grasp_compare_button.disabled = True
             return
         self.grasp_index.max = max(len(pool), 2)
         self.grasp_index.disabled = False
+        self.grasp_sim_button.disabled = self.grasp_compare_button.disabled = False
         if self.grasp_index.value != 1:
             self.grasp_index.value = 1  # queues a "grasp" job
         else:
@@ -400,6 +412,35 @@ class StudioTab:
             self.view.show_grasp(g.world_T_gripper, g.poses, g.object_mesh, g.contact_points_mm, g.contact_normals)
         self._grasp_mode = True
         self.grasp_info.content = format_grasp(g, pool)
+
+    def _simulate_grasp(self, every_mechanism: bool) -> None:
+        """Run the shown planned grasp as a trial (Session.simulate / compare with grasp=...) and replay it."""
+        pool = self.session.pool
+        if pool is None or len(pool) == 0:
+            raise StudioError("no planned grasp to simulate: plan grasps first")
+        index = min(int(self.grasp_index.value), len(pool)) - 1
+        trial = self.grasp_trial.value
+        buttons = (self.grasp_sim_button, self.grasp_compare_button, self.simulate_button, self.compare_button)
+        if every_mechanism:
+            rows = self._run_with_progress(
+                f"running grasp {index + 1} ({trial}) with every mechanism",
+                lambda progress, cancel: self.session.compare(trial, progress=progress, cancel=cancel, grasp=index),
+                buttons=buttons, bar=self.grasp_progress, text=self.grasp_outcome)
+            self.grasp_outcome.content = format_comparison(rows)
+            traj = self.session.last_trajectory
+            assert traj is not None
+        else:
+            traj = self._run_with_progress(
+                f"simulating grasp {index + 1} ({trial})",
+                lambda progress, cancel: self.session.simulate(trial, progress=progress, cancel=cancel, grasp=index),
+                buttons=buttons, bar=self.grasp_progress, text=self.grasp_outcome)
+            self.grasp_outcome.content = format_outcome(traj)
+        self.outcome.content = self.grasp_outcome.content
+        with self.client.atomic():
+            self.view.clear_grasp()
+        self._grasp_mode = False
+        self._show_replay(traj)
+        self.notify("Grasp simulated", f"grasp {index + 1}: {traj.outcome}", color="green")
 
     def _start_job(self, key: str, fn: Callable[[], None]) -> None:
         self._cancel.clear()

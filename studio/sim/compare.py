@@ -18,9 +18,13 @@ from typing import Any
 
 from studio.design import MECHANISMS, GripperDesign, write_atomic
 from studio.errors import SimulationError, StudioError
+from studio.sim.outcome import OUTCOME_CLASSES
 
 COLUMNS = ("object", "mass_g", "mechanism", "trial", "approach", "seed", "outcome", "reason", "first_contact",
-           "squeeze_n", "slip_mm", "displacement_mm", "limit_violation_rad", "sim_s", "error")
+           "squeeze_n_finger_0", "squeeze_n_finger_1", "approach_displacement_mm", "displacement_mm",
+           "contact_lost_s", "slip_mm", "lifted_mm", "verify_outcomes", "limit_violation_rad", "sim_s", "error")
+#: Table columns in this order: the taxonomy, then marginal (--verify), pick-and-place end states, errors.
+COUNT_ORDER = (*OUTCOME_CLASSES, "marginal", "placed", "not_placed", "error")
 
 
 @dataclass(frozen=True)
@@ -33,6 +37,7 @@ class Cell:
     trial: str
     seed: int
     approach: str = "top"
+    verify: bool = False
 
 
 def run_cell(cell: Cell) -> dict[str, Any]:
@@ -46,19 +51,22 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     row: dict[str, Any] = {"object": cell.object_name, "mass_g": obj.mass_g, "mechanism": cell.mechanism,
                            "trial": cell.trial, "approach": cell.approach, "seed": cell.seed}
     try:
-        traj = run_trial(design, obj, cell.trial, mechanism=cell.mechanism, seed=cell.seed, approach=cell.approach)
+        traj = run_trial(design, obj, cell.trial, mechanism=cell.mechanism, seed=cell.seed, approach=cell.approach,
+                         verify=cell.verify)
     except SimulationError as exc:
         row.update(outcome="error", reason="", error=str(exc))
         return row
-    m = traj.metrics
     first = [(float(traj.first_contact_t_s[i, j]), f"f{i}_{('prox', 'dist')[j]}")
              for i in range(2) for j in range(2) if math.isfinite(traj.first_contact_t_s[i, j])]
+    numbers = (traj.metadata.get("verdict") or {}).get("numbers", {})
+    verify = traj.metadata.get("verify") or {}
     row.update(
         outcome=traj.outcome, reason=traj.reason,
         first_contact=" < ".join(name for _, name in sorted(first)) or "none",
-        squeeze_n=round(m.get("squeeze_n_finger_0", 0.0) + m.get("squeeze_n_finger_1", 0.0), 2),
-        slip_mm=round(m["slip_mm"], 2) if "slip_mm" in m else "",
-        displacement_mm=round(m.get("displacement_mm", float("nan")), 2),
+        **{k: ("" if numbers.get(k) is None else round(float(numbers[k]), 2))
+           for k in ("squeeze_n_finger_0", "squeeze_n_finger_1", "approach_displacement_mm", "displacement_mm",
+                     "contact_lost_s", "slip_mm", "lifted_mm")},
+        verify_outcomes=" / ".join(verify.get("outcomes", [])),
         limit_violation_rad=round(float(traj.metadata["max_joint_limit_violation_rad"]), 3),
         sim_s=round(float(traj.t_s[-1]), 2), error="")
     return row
@@ -71,13 +79,28 @@ class Comparison:
     mechanisms: list[str]
     trial: str
     approach: str = "top"
+    verify: bool = False
 
     def counts(self) -> dict[str, dict[str, int]]:
-        """mechanism -> outcome -> number of trials (objects x seeds)."""
-        out: dict[str, dict[str, int]] = {m: {} for m in self.mechanisms}
+        """mechanism -> outcome -> number of trials (objects x seeds), every class of the taxonomy
+        (zeros included), then the others that occurred (marginal, placed, not_placed, error)."""
+        out: dict[str, dict[str, int]] = {m: dict.fromkeys(OUTCOME_CLASSES, 0) for m in self.mechanisms}
         for r in self.rows:
             out[r["mechanism"]][r["outcome"]] = out[r["mechanism"]].get(r["outcome"], 0) + 1
-        return out
+        order = {k: i for i, k in enumerate(COUNT_ORDER)}
+        return {m: dict(sorted(c.items(), key=lambda kv: order.get(kv[0], len(order)))) for m, c in out.items()}
+
+    def marginal_count(self) -> int:
+        """Trials whose verdict changed at half the time step (0 unless run with verify)."""
+        return sum(r["outcome"] == "marginal" for r in self.rows)
+
+    def taxonomy_table(self) -> str:
+        """Markdown: mechanisms down, every outcome class across, counts over objects x seeds."""
+        counts = self.counts()
+        cols = [k for k in COUNT_ORDER if k in OUTCOME_CLASSES or any(c.get(k) for c in counts.values())]
+        lines = ["| mechanism | " + " | ".join(cols) + " |", "|---|" + "---:|" * len(cols)]
+        lines += [f"| {m} | " + " | ".join(str(c.get(k, 0)) for k in cols) + " |" for m, c in counts.items()]
+        return "\n".join(lines) + "\n"
 
     def cell_outcomes(self, obj: str, mechanism: str) -> dict[str, int]:
         """outcome -> number of seeds, for one object and mechanism."""
@@ -92,7 +115,10 @@ class Comparison:
         lines = [f"{self.trial} trial ({self.approach} approach), {len(self.objects)} objects x "
                  f"{len(self.mechanisms)} mechanisms x {len(seeds)} seed(s):"]
         for mech, c in self.counts().items():
-            lines.append(f"  {mech:15s} " + ", ".join(f"{k} {v}" for k, v in sorted(c.items())))
+            lines.append(f"  {mech:15s} " + ", ".join(f"{k} {v}" for k, v in c.items()))
+        if self.verify:
+            lines.append(f"  marginal verdicts (outcome changed at half the time step, twice the solver iterations): "
+                         f"{self.marginal_count()} of {len(self.rows)}")
         split = [o for o in self.objects
                  if len({tuple(sorted(self.cell_outcomes(o, m).items())) for m in self.mechanisms}) > 1]
         lines.append("  objects where the mechanisms disagree: " + (", ".join(split) if split else "none"))
@@ -120,7 +146,9 @@ class Comparison:
                 if len(seeds) == 1 and counts:
                     r = next(r for r in self.rows if r["object"] == o and r["mechanism"] == m)
                     slip = r.get("slip_mm")
-                    row.append(r["outcome"] + (f" ({slip} mm)" if slip not in ("", None) else ""))
+                    extra = f" ({r['verify_outcomes']})" if r.get("verify_outcomes") and r["outcome"] == "marginal" \
+                        else (f" ({slip} mm)" if slip not in ("", None) else "")
+                    row.append(r["outcome"] + extra)
                 else:
                     row.append(", ".join(f"{k} {v}/{len(seeds)}" for k, v in sorted(counts.items())))
             lines.append(f"| {o} | {mass:g} | " + " | ".join(row) + " |")
@@ -129,12 +157,14 @@ class Comparison:
     def save(self, out_dir: str | os.PathLike[str]) -> dict[str, Path]:
         d = Path(out_dir)
         return {"csv": write_atomic(d / "comparison.csv", self.csv_text()),
-                "markdown": write_atomic(d / "comparison.md", self.markdown() + "\n" + self.summary() + "\n")}
+                "markdown": write_atomic(d / "comparison.md", self.markdown() + "\n" + self.taxonomy_table() + "\n"
+                                         + self.summary() + "\n")}
 
 
 def compare(design: GripperDesign, objects: Sequence[str], mechanisms: Sequence[str] = MECHANISMS, *,
             trial: str = "lift", seeds: Sequence[int] = (0,), workers: int | None = None,
-            progress: Callable[[int, int], None] | None = None, approach: str = "top") -> Comparison:
+            progress: Callable[[int, int], None] | None = None, approach: str = "top",
+            verify: bool = False) -> Comparison:
     """Run every mechanism on every object and collect the table.
 
     Args:
@@ -145,6 +175,8 @@ def compare(design: GripperDesign, objects: Sequence[str], mechanisms: Sequence[
         seeds: every (object, mechanism) runs once per seed (placement jitter, sensor noise).
         workers: worker processes (None: one per CPU; 0/1: in this process).
         approach: "top" or "side" (see `run_trial`).
+        verify: rerun every cell at half the time step and twice the solver iterations; cells whose
+            outcome changes are `marginal` (`studio.sim.verify`).
         progress: `progress(done, total)` after each cell.
     """
     from studio.engine import make_runner
@@ -152,7 +184,8 @@ def compare(design: GripperDesign, objects: Sequence[str], mechanisms: Sequence[
     bad = [m for m in mechanisms if m not in MECHANISMS]
     if bad:
         raise StudioError(f"mechanism {bad[0]!r} is unknown; choose from: {', '.join(MECHANISMS)}")
-    cells = [Cell(design.to_dict(), o, m, trial, sd, approach) for o in objects for m in mechanisms for sd in seeds]
+    cells = [Cell(design.to_dict(), o, m, trial, sd, approach, verify) for o in objects for m in mechanisms
+             for sd in seeds]
     with make_runner(workers=workers) as runner:
         rows = runner.map(run_cell, cells, progress=progress)
-    return Comparison(list(rows), list(objects), list(mechanisms), trial, approach)
+    return Comparison(list(rows), list(objects), list(mechanisms), trial, approach, verify)

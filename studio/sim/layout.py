@@ -22,7 +22,11 @@ from studio.errors import SimulationError
 DOWN_WXYZ = (0.0, 1.0, 0.0, 0.0)
 #: Gripper lying on its side: fingers along world +x, its x along world y, joint axes vertical.
 SIDE_WXYZ = (0.5, 0.5, 0.5, 0.5)
-APPROACHES = ("top", "side")
+#: The canned start layouts ...
+PRESETS = ("top", "side")
+#: ... and "planned": the object exactly as a grasp planner saw it (as given, no turn, no jitter;
+#: the table is its frame's z = 0), the gripper at the planned pose (`studio.sim.grasp_start`).
+APPROACHES = (*PRESETS, "planned")
 #: Open fingertips stay this far above the table; the palm stays this far above the object.
 TABLE_CLEARANCE_M = 0.008
 PALM_CLEARANCE_M = 0.005
@@ -143,7 +147,7 @@ def start_layout(design: GripperDesign, obj: Any | None, *, object_xy_m: Sequenc
         raise SimulationError(f"approach {approach!r} is unknown; choose one of: {', '.join(APPROACHES)}")
     finger_m = (design.knuckle_length_mm + design.proximal_length_mm + design.distal_length_mm) * 1e-3
     x0, y0 = float(object_xy_m[0]), float(object_xy_m[1])
-    orientation = DOWN_WXYZ if approach == "top" else SIDE_WXYZ
+    orientation = SIDE_WXYZ if approach == "side" else DOWN_WXYZ
     if obj is None:
         return StartLayout(None, None, np.zeros(3), (1.0, 0.0, 0.0, 0.0),
                            np.array([x0, y0, finger_m + TABLE_CLEARANCE_M]), orientation)
@@ -151,6 +155,9 @@ def start_layout(design: GripperDesign, obj: Any | None, *, object_xy_m: Sequenc
     om = ObjectModel.from_object(placed)
     b = om.bounds_m()
     ext = b[1] - b[0]
+    if approach == "planned":  # the planner's frame: table at z = 0, the object resting on it as given
+        obj_pos = np.array([x0, y0, -float(b[0][2]) + DROP_M])
+        return StartLayout(om, placed, obj_pos, (1.0, 0.0, 0.0, 0.0), obj_pos + (0.0, 0.0, finger_m), orientation)
     # the narrower footprint side goes across the fingers: world x for "top" (the joint axes lie
     # along y), world y for "side" (the fingers close along y)
     across_is_x = bool(ext[0] <= ext[1])

@@ -19,7 +19,7 @@ from studio.errors import SimulationError
 from studio.sim import world as pbw
 from studio.sim.layout import DOWN_WXYZ, start_layout
 from studio.sim.trajectory import Trajectory
-from studio.sim.trial import CONTACT_FORCE_N, Scene, _close, _progress_slice, _smooth
+from studio.sim.trial import CONTACT_FORCE_N, KEPT, Scene, _close, _progress_slice, _smooth
 from studio.sim.world import Vec
 
 ARM_URDF = "xarm/xarm6_robot.urdf"
@@ -104,7 +104,8 @@ class _Arm:
 
 def run_pick_place(design: GripperDesign, obj: Any, *, mechanism: str | None = None, seed: int = 0,
                    progress: Callable[[float], None] | None = None,
-                   cancel: Callable[[], bool] | None = None, solver_iterations: int | None = None) -> Trajectory:
+                   cancel: Callable[[], bool] | None = None, solver_iterations: int | None = None,
+                   time_step_s: float = pbw.TIME_STEP_S) -> Trajectory:
     """Approach, grasp (motor to stall), lift, carry 300 mm, put down, release, retreat.
 
     Outcome: "placed" (resting on the table within PLACE_TOLERANCE_M of the target and off the
@@ -116,7 +117,8 @@ def run_pick_place(design: GripperDesign, obj: Any, *, mechanism: str | None = N
     above = grasp + (0.0, 0.0, APPROACH_HEIGHT_M)
     scene = Scene(design, obj, mechanism=mechanism, seed=seed, object_xy_m=PICK_XY_M,
                   gripper_pose=(above, DOWN_WXYZ),
-                  solver_iterations=pbw.SOLVER_ITERATIONS if solver_iterations is None else solver_iterations)
+                  solver_iterations=pbw.SOLVER_ITERATIONS if solver_iterations is None else solver_iterations,
+                  time_step_s=time_step_s)
     try:
         arm = _Arm(scene)
         arm.reset(above)
@@ -150,7 +152,7 @@ def run_pick_place(design: GripperDesign, obj: Any, *, mechanism: str | None = N
 
         move(above, grasp, DESCEND_S, 0.0, 0.15)
         outcome, reason, metrics = _close(scene, _progress_slice(progress, 0.15, 0.35), cancel)
-        if outcome not in ("held", "caged"):
+        if outcome not in KEPT:
             return scene.trajectory("pick_place", outcome, f"not picked: {reason}", metrics, _meta())
         p_grasped, _ = scene.object_pose()
         move(grasp, lifted, LIFT_S, 0.35, 0.5)

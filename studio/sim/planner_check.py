@@ -57,14 +57,15 @@ def world_T_object(layout: StartLayout) -> np.ndarray:
     return T
 
 
-def world_T_gripper(layout: StartLayout, grasp: Grasp) -> np.ndarray:
-    """4x4 (m) of the palm frame for a grasp planned on `layout.placed`."""
-    oTg = np.array(grasp.object_T_gripper, dtype=float)
+def world_T_gripper(layout: StartLayout, grasp: Grasp | np.ndarray) -> np.ndarray:
+    """4x4 (m) of the palm frame for a grasp planned on `layout.placed` (a Grasp, or its object_T_gripper in mm)."""
+    oTg = np.array(grasp.object_T_gripper if isinstance(grasp, Grasp) else grasp, dtype=float)
     oTg[:3, 3] *= 1e-3
     return world_T_object(layout) @ oTg
 
 
-def gripper_pose(layout: StartLayout, grasp: Grasp) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+def gripper_pose(layout: StartLayout,
+                 grasp: Grasp | np.ndarray) -> tuple[np.ndarray, tuple[float, float, float, float]]:
     """(position_m, wxyz) of the palm frame, as `Scene(gripper_pose=...)` takes it."""
     T = world_T_gripper(layout, grasp)
     x, y, z, w = Rotation.from_matrix(T[:3, :3]).as_quat()
@@ -84,6 +85,19 @@ def _penetration_m(scene: Scene, other: int) -> float:
     c.performCollisionDetection()
     pts = c.getClosestPoints(scene.gripper_id, other, 0.0)
     return max([0.0] + [-float(p[8]) for p in pts])
+
+
+def start_refusal(scene: Scene) -> str | None:
+    """Why a scene with the gripper at a planned pose cannot start (in the table or in the object), or None."""
+    table = _penetration_m(scene, scene.world.table_id)
+    if table > TABLE_PENETRATION_TOL_M:
+        return (f"gripper starts below the table: {table * 1e3:.1f} mm deep (the collision hulls against the "
+                "planner's CAD palm and link outlines)")
+    pen = _penetration_m(scene, scene.object_id)
+    if pen > OBJECT_PENETRATION_TOL_M:
+        return (f"gripper starts inside the object: {pen * 1e3:.1f} mm deep (the collision hulls against the "
+                "planner's outline and surface-point checks)")
+    return None
 
 
 @dataclass(frozen=True)
@@ -298,14 +312,10 @@ def _run_one(design: GripperDesign, obj: Any, layout: StartLayout, grasp: Grasp,
     except SimulationError as exc:
         return Skipped(name, index, f"scene: {exc}")
     try:
-        table = _penetration_m(scene, scene.world.table_id)
-        if table > TABLE_PENETRATION_TOL_M:
-            return Skipped(name, index, f"gripper starts below the table: {table * 1e3:.1f} mm deep (the "
-                                        "collision hulls against the planner's CAD palm and link outlines)")
+        why = start_refusal(scene)
+        if why is not None:
+            return Skipped(name, index, why)
         start_pen = _penetration_m(scene, scene.object_id) * 1e3
-        if start_pen > OBJECT_PENETRATION_TOL_M * 1e3:
-            return Skipped(name, index, f"gripper starts inside the object: {start_pen:.1f} mm deep (the collision "
-                                        "hulls against the planner's outline and surface-point checks)")
         p0, q0 = scene.object_pose()
         try:
             outcome, reason, metrics = _close(scene, None, None)

@@ -18,9 +18,11 @@ import numpy as np
 
 from studio.design import write_atomic
 from studio.errors import SimulationError
+from studio.sim.outcome import OUTCOME_CLASSES
 
-#: Outcomes a trial can report.
-OUTCOMES = ("held", "caged", "ejected", "missed", "dropped", "placed", "not_placed")
+#: Outcomes a trial can report: the taxonomy (`studio.sim.outcome`), pick-and-place's end states, and
+#: `marginal` (a verdict that changed with the time step, `studio.sim.verify`).
+OUTCOMES = (*OUTCOME_CLASSES, "placed", "not_placed", "marginal")
 
 _ARRAY_FIELDS = (
     "t_s", "positions_m", "wxyz", "q_rad", "tendon_force_n", "carriage_mm", "motor_speed_rad_s",
@@ -52,7 +54,7 @@ class Trajectory:
         sensor_q_rad: (T, 2, 2) hall-encoder readings of the joint angles.
         first_contact_t_s: (2, 2) when each finger link first touched the object (NaN: never).
         first_contact_m: (2, 2, 3) where (world, on the object; NaN: never).
-        outcome: held / caged / ejected / missed / dropped / placed / not_placed.
+        outcome: one of OUTCOMES.
         reason: one sentence with the evidence.
         metrics: scalar results (slip_mm, displacement_mm, placement_error_mm, …).
         metadata: design dict, mechanism, object, trial, seed, time step, solver iterations, …
@@ -115,7 +117,8 @@ class Trajectory:
         return {"outcome": self.outcome, "reason": self.reason, "metrics": dict(self.metrics),
                 "first_contact": first, "duration_s": float(self.t_s[-1]) if len(self.t_s) else 0.0,
                 "trial": self.metadata.get("trial"), "mechanism": self.metadata.get("mechanism"),
-                "object": self.metadata.get("object"), "seed": self.metadata.get("seed")}
+                "object": self.metadata.get("object"), "seed": self.metadata.get("seed"),
+                "verdict": self.metadata.get("verdict"), "verify": self.metadata.get("verify")}
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write an .npz atomically (arrays plus a JSON header)."""

@@ -15,9 +15,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from studio.design import MECHANISMS, GripperDesign
-from studio.errors import JobCancelledError, SimulationError
+from studio.errors import JobCancelledError, SimulationDivergedError, SimulationError
 from studio.sensors import HallEncoder
 from studio.sim import world as pbw
 from studio.sim.actuation import FingerDrive
@@ -27,6 +28,8 @@ from studio.sim.layout import MAX_HULL_VERTICES, ObjectModel, start_layout
 from studio.sim.layout import PALM_CLEARANCE_M as PALM_CLEARANCE_M
 from studio.sim.layout import TABLE_CLEARANCE_M as TABLE_CLEARANCE_M
 from studio.sim.layout import placed_object as placed_object
+from studio.sim.outcome import EJECT_DISPLACEMENT_MM as EJECT_DISPLACEMENT_MM
+from studio.sim.outcome import PRESS_FORCE_N, Evidence, Verdict, classify
 from studio.sim.trajectory import Trajectory
 
 TRIALS = ("close", "lift", "pick_place")
@@ -35,10 +38,8 @@ TRIALS = ("close", "lift", "pick_place")
 RECORD_PERIOD_S = 0.01
 #: The object settles on the table this long before the motor starts.
 SETTLE_S = 0.2
-#: A touched object that ends up out of the grasp and moved further than this was ejected.
-EJECT_DISPLACEMENT_MM = 10.0
-#: A link is "in contact" above this summed normal force.
-CONTACT_FORCE_N = 0.05
+#: A link is "in contact" above this summed normal force (the classifier's pressing threshold).
+CONTACT_FORCE_N = PRESS_FORCE_N
 #: Closing has stalled when both spools turn slower than this fraction of no-load speed while
 #: the tendon force is at least STALL_FORCE_RATIO of the maximum, for STALL_HOLD_S.
 STALL_SPEED_RATIO = 0.01
@@ -157,7 +158,9 @@ class Scene:
         lo, hi = limits[self.drive_joints[0]]
         # the carriage slot's travel (the URDF limit); the tendon state itself is never clipped
         self._carriage_range = (lo, hi) if hi > lo else (0.0, math.inf)
+        self.joint_lower = [limits[j][0] for j in self.finger_joints]
         self.joint_upper = [limits[j][1] for j in self.finger_joints]
+        w.reset_joints(g, self.finger_joints, self.joint_lower)  # the fingers start on their open stops
         if gripper_pose is None:
             self._clear_the_table(g)
         self._self_collision_fingers_only(links)
@@ -179,6 +182,9 @@ class Scene:
         self.max_limit_violation_rad = 0.0
         self._last_contacts: tuple[Any, ...] = ()
         self._spool_history: list[tuple[float, tuple[float, ...]]] = []
+        self.motor_start_t = 0.0
+        self.close_evidence: Evidence | None = None
+        self.verdict: Verdict | None = None
 
     # ---------------------------------------------------------------- setup helpers
 
@@ -320,36 +326,40 @@ class Scene:
 
     def _check_divergence(self) -> None:
         q = self.q_full[-4:]
-        for i, (qi, up) in enumerate(zip(q, self.joint_upper, strict=True)):
+        for i, (qi, lo, up) in enumerate(zip(q, self.joint_lower, self.joint_upper, strict=True)):
             if not math.isfinite(qi):
-                raise SimulationError(f"diverged at t = {self.t:.3f} s: joint angle {i} is {qi}")
-            viol = max(-qi, qi - up, 0.0)
+                raise SimulationDivergedError(f"diverged at t = {self.t:.3f} s: joint angle {i} is {qi}")
+            viol = max(lo - qi, qi - up, 0.0)
             self.max_limit_violation_rad = max(self.max_limit_violation_rad, viol)
             if viol > JOINT_LIMIT_SLACK_RAD:
-                raise SimulationError(
+                raise SimulationDivergedError(
                     f"diverged at t = {self.t:.3f} s: joint {self._joint_label(i)} at {qi:.3f} rad is "
-                    f"{viol:.2f} rad past its limits [0, {up:.3f}] (allowed slack {JOINT_LIMIT_SLACK_RAD} rad)")
+                    f"{viol:.2f} rad past its limits [{lo:.3f}, {up:.3f}] (allowed slack {JOINT_LIMIT_SLACK_RAD} rad)")
         js = self.world.client.getJointStates(self.gripper_id, self.finger_joints)
         for i, s in enumerate(js):
             if not math.isfinite(s[1]) or abs(s[1]) > MAX_JOINT_SPEED_RAD_S:
-                raise SimulationError(f"diverged at t = {self.t:.3f} s: joint {self._joint_label(i)} turns at "
+                raise SimulationDivergedError(
+                    f"diverged at t = {self.t:.3f} s: joint {self._joint_label(i)} turns at "
                                       f"{s[1]:.1f} rad/s (limit {MAX_JOINT_SPEED_RAD_S})")
         for i, d in enumerate(self.drives):
             w = d.state.speed_rad_s
             if not math.isfinite(w) or abs(w) > MAX_SPOOL_SPEED_RATIO * d.no_load_speed_rad_s:
-                raise SimulationError(f"diverged at t = {self.t:.3f} s: finger {i} spool at {w} rad/s "
+                raise SimulationDivergedError(
+                    f"diverged at t = {self.t:.3f} s: finger {i} spool at {w} rad/s "
                                       f"(no-load {d.no_load_speed_rad_s:.2f} rad/s)")
             if not math.isfinite(d.tendon_force_n):
-                raise SimulationError(f"diverged at t = {self.t:.3f} s: finger {i} tendon force {d.tendon_force_n}")
+                raise SimulationDivergedError(
+                    f"diverged at t = {self.t:.3f} s: finger {i} tendon force {d.tendon_force_n}")
         if self.rec is not None:
             pos = self.rec.pos[-1]
             if not np.all(np.isfinite(pos)):
-                raise SimulationError(f"diverged at t = {self.t:.3f} s: a body pose is not finite")
+                raise SimulationDivergedError(f"diverged at t = {self.t:.3f} s: a body pose is not finite")
             out = (np.abs(pos[:, :2]) > pbw.WORLD_HALF_EXTENT_M).any(axis=1) | (pos[:, 2] < -0.5) | (
                 pos[:, 2] > pbw.WORLD_HALF_EXTENT_M)
             if out.any():
                 i = int(np.argmax(out))
-                raise SimulationError(f"diverged at t = {self.t:.3f} s: {self.rec.names[i]} left the world at {pos[i]}")
+                raise SimulationDivergedError(
+                    f"diverged at t = {self.t:.3f} s: {self.rec.names[i]} left the world at {pos[i]}")
 
     def _joint_label(self, i: int) -> str:
         return f"finger_{i // 2}_{_LINKS[i % 2]}_joint"
@@ -359,6 +369,30 @@ class Scene:
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
         p, q = self.world.base_pose(self.object_id)
         return np.array(p), np.array(pbw.xyzw_to_wxyz(q))
+
+    def object_com(self) -> np.ndarray:
+        """The object's centre of mass in the world [m]."""
+        p, q = self.object_pose()
+        assert self.object_model is not None
+        w, x, y, z = q
+        R = Rotation.from_quat([x, y, z, w]).as_matrix()
+        return p + R @ self.object_model.com_m
+
+    def approach_axis(self) -> np.ndarray:
+        """The gripper's approach direction in the world at the start: the palm's +z (where the fingers point)."""
+        w, x, y, z = self.mount_wxyz
+        return Rotation.from_quat([x, y, z, w]).as_matrix()[:, 2]
+
+    def contact_lost_s(self) -> float | None:
+        """Seconds after the motor started when the fingers last lost all contact with the object
+        (at the record rate); None if a finger touches at the end or none ever did."""
+        if self.rec is None or not self.rec.cforce:
+            return None
+        touching = np.array([f.sum() > CONTACT_FORCE_N for f in self.rec.cforce])
+        if touching[-1] or not touching.any():
+            return None
+        last = int(np.flatnonzero(touching)[-1])
+        return float(self.rec.t[last + 1] - self.motor_start_t)
 
     def palm_pose(self) -> tuple[np.ndarray, np.ndarray]:
         p, q = self.world.base_pose(self.gripper_id)
@@ -426,6 +460,8 @@ class Scene:
             "max_tendon_force_n": self.drives[0].max_force_n, "approach": self.approach,
             "palm_start_m": [float(v) for v in self.mount_pos],
         }
+        if self.verdict is not None:
+            meta["verdict"] = self.verdict.to_dict()
         meta.update(extra_meta or {})
         return Trajectory(
             t_s=t, body_names=list(r.names), positions_m=np.array(r.pos), wxyz=np.array(r.quat),
@@ -447,13 +483,14 @@ def _progress_slice(progress: ProgressFn | None, lo: float, hi: float) -> Progre
 
 
 def _close(scene: Scene, progress: ProgressFn | None, cancel: CancelFn | None) -> tuple[str, str, dict[str, float]]:
-    """Settle, run the motors until stall, classify held / ejected / missed."""
+    """Settle, run the motors until stall, classify (`studio.sim.outcome.classify`)."""
     scene.set_motor(0.0)
-    p_start, _ = scene.object_pose()
+    c_start = scene.object_com()
     scene.run(SETTLE_S, cancel=cancel)
-    p_settled, _ = scene.object_pose()
-    settle_mm = float(np.linalg.norm(p_settled - p_start)) * 1e3
+    c_settled = scene.object_com()
+    settle_mm = float(np.linalg.norm(c_settled - c_start)) * 1e3
     scene.set_motor(1.0)
+    scene.motor_start_t = scene.t
     stall_since: list[float | None] = [None]
 
     def stop(s: Scene) -> bool:
@@ -465,31 +502,27 @@ def _close(scene: Scene, progress: ProgressFn | None, cancel: CancelFn | None) -
     t_max = scene.max_close_time_s()
     scene.run(t_max, stop=stop, progress=progress, cancel=cancel)
     stalled = stall_since[0] is not None
-    p_end, _ = scene.object_pose()
-    disp = float(np.linalg.norm(p_end - p_settled)) * 1e3
-    contact = scene.fingers_in_contact()
     force, _, palm = scene.contact_forces()
-    touched = ~np.isnan(scene.first_t)
-    metrics = {"displacement_mm": disp, "close_time_s": scene.t - SETTLE_S, "stalled": float(stalled),
-               "squeeze_n_finger_0": float(force[0].sum()), "squeeze_n_finger_1": float(force[1].sum()),
-               "palm_force_n": palm, "tendon_force_n": float(np.mean([d.tendon_force_n for d in scene.drives])),
+    d = (scene.object_com() - c_settled) * 1e3
+    ev = Evidence(touched=bool(np.isfinite(scene.first_t).any()),
+                  squeeze_n=(float(force[0].sum()), float(force[1].sum())),
+                  approach_displacement_mm=float(d @ scene.approach_axis()), displacement_mm=float(np.linalg.norm(d)),
+                  contact_lost_s=scene.contact_lost_s())
+    scene.close_evidence = ev
+    metrics = {"close_time_s": scene.t - scene.motor_start_t, "stalled": float(stalled), "palm_force_n": palm,
+               "tendon_force_n": float(np.mean([d.tendon_force_n for d in scene.drives])),
                "settle_displacement_mm": settle_mm}
+    return _verdict(scene, ev, metrics)
+
+
+def _verdict(scene: Scene, ev: Evidence, metrics: dict[str, float]) -> tuple[str, str, dict[str, float]]:
+    """Classify, keep the verdict on the scene, and merge its numbers into the metrics."""
+    v = classify(ev)
+    scene.verdict = v
+    metrics.update({k: x for k, x in v.numbers.items() if x is not None})
     order = _touch_order(scene)
-    if all(contact):
-        links = [f"finger_{i}_{_LINKS[j]}" for i in range(2) for j in range(2) if force[i, j] > CONTACT_FORCE_N]
-        reason = (f"both fingers press on the object ({', '.join(links)}; squeeze {force[0].sum():.1f} / "
-                  f"{force[1].sum():.1f} N) after it moved {disp:.1f} mm; first touches: {order}")
-        return "held", reason, metrics
-    if touched.any():
-        lost = [f"finger_{i}" for i in range(2) if not contact[i]]
-        if disp > EJECT_DISPLACEMENT_MM:
-            reason = (f"the object was pushed {disp:.1f} mm and lost contact with {' and '.join(lost)} "
-                      f"during closing; first touches: {order}")
-            return "ejected", reason, metrics
-        reason = (f"the fingers closed around the object without pressing on it ({' and '.join(lost)} out of "
-                  f"contact at stall, object moved {disp:.1f} mm); first touches: {order}")
-        return "caged", reason, metrics
-    return "missed", "the fingers closed to stall without touching the object", metrics
+    reason = v.reason if v.outcome == "missed" else f"{v.reason}; first touches: {order}"
+    return v.outcome, reason, metrics
 
 
 def _touch_order(scene: Scene) -> str:
@@ -507,7 +540,8 @@ def _smooth(x: float) -> float:
 
 
 def _lift(scene: Scene, progress: ProgressFn | None, cancel: CancelFn | None) -> tuple[str, str, dict[str, float]]:
-    """Lift the closed gripper, shake it, hold; held or dropped with the slip in the palm frame."""
+    """Lift the closed gripper, shake it, hold; classify again with the lift, the slip in the palm frame and the
+    squeeze at the end."""
     rel0 = scene.object_in_palm()
     z0 = float(scene.object_pose()[0][2])
     base = scene.mount_pos.copy()
@@ -526,12 +560,10 @@ def _lift(scene: Scene, progress: ProgressFn | None, cancel: CancelFn | None) ->
         s.world.move_anchor(s.mount, (base[0] + x, base[1] + y, base[2] + z), s.mount_wxyz, MOUNT_MAX_FORCE_N)
 
     scene.on_step = mount
-    dropped_at: list[float | None] = [None]
 
     def stop(s: Scene) -> bool:
         if not any(s.fingers_in_contact()) and s.object_pose()[0][2] < z0 + 0.5 * LIFT_HEIGHT_M * _smooth(
                 (s.t - t0) / LIFT_S) - 0.01:
-            dropped_at[0] = s.t
             return s.t - t0 > LIFT_S  # let it fall a little for the replay, then stop
         return False
 
@@ -539,22 +571,21 @@ def _lift(scene: Scene, progress: ProgressFn | None, cancel: CancelFn | None) ->
     scene.on_step = None
     rel1 = scene.object_in_palm()
     slip = float(np.linalg.norm(rel1 - rel0)) * 1e3
-    z1 = float(scene.object_pose()[0][2])
-    lifted = z1 - z0
-    contact = scene.fingers_in_contact()
-    metrics = {"slip_mm": slip, "lifted_mm": lifted * 1e3}
-    if lifted > 0.5 * LIFT_HEIGHT_M:
-        how = "held" if all(contact) else "carried (caged, not both fingers pressing)"
-        return "held", (f"{how} through lift and shake: {lifted * 1e3:.0f} mm up, slip {slip:.1f} mm in the "
-                        "palm"), metrics
-    when = f" at t = {dropped_at[0] - t0:.2f} s into the lift" if dropped_at[0] is not None else ""
-    return "dropped", (f"the object fell out{when}: it rose only {lifted * 1e3:.0f} mm of {LIFT_HEIGHT_M * 1e3:.0f}, "
-                       f"contacts finger_0={contact[0]}, finger_1={contact[1]}, slip {slip:.1f} mm"), metrics
+    lifted = float(scene.object_pose()[0][2]) - z0
+    force, _, _ = scene.contact_forces()
+    ev0 = scene.close_evidence
+    assert ev0 is not None
+    ev = Evidence(touched=ev0.touched, squeeze_n=(float(force[0].sum()), float(force[1].sum())),
+                  approach_displacement_mm=ev0.approach_displacement_mm, displacement_mm=ev0.displacement_mm,
+                  contact_lost_s=scene.contact_lost_s(), lifted_mm=lifted * 1e3, lift_height_mm=LIFT_HEIGHT_M * 1e3,
+                  slip_mm=slip)
+    return _verdict(scene, ev, {})
 
 
 def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanism: str | None = None,
               seed: int = 0, progress: ProgressFn | None = None, cancel: CancelFn | None = None,
-              approach: str = "top", solver_iterations: int | None = None) -> Trajectory:
+              approach: str = "top", solver_iterations: int | None = None, time_step_s: float | None = None,
+              verify: bool = False, start: Any | None = None) -> Trajectory:
     """Simulate one trial of a design on an object and return its recorded Trajectory.
 
     Args:
@@ -572,35 +603,75 @@ def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanis
         solver_iterations: override the recipe's 50 constraint-solver iterations. Measured: 20
             halves the cost but let a lift diverge (a distal joint 0.37 rad past its stop), so only
             for batch work that has checked its outcomes against the recipe.
+        time_step_s: override the recipe's 1 ms physics step.
+        verify: rerun at half the time step and twice the solver iterations; if the outcomes differ
+            the result is `marginal` with both verdicts (`studio.sim.verify`).
+        start: a `studio.sim.grasp_start.GraspStart` (a planned grasp of a pool): the gripper starts
+            at that pose on the object as planned, instead of the `approach` preset.
+
+    The outcome is decided by `studio.sim.outcome.classify`; a physics that diverges during
+    close or lift gives the outcome `diverged` (with the engine's reason) rather than an error.
 
     Raises:
-        SimulationError: the physics diverged or the scene could not be built.
+        SimulationError: the scene could not be built (or pick_place diverged).
         JobCancelledError: `cancel` asked to stop.
     """
     if trial not in TRIALS:
         raise SimulationError(f"trial {trial!r} is unknown; choose one of: {', '.join(TRIALS)}")
-    if trial == "pick_place":
-        from studio.sim.pick_place import run_pick_place
-
-        if approach != "top":
-            raise SimulationError(f"pick_place approaches from the top only, not {approach!r}")
-        return run_pick_place(design, obj, mechanism=mechanism, seed=seed, progress=progress, cancel=cancel,
-                              solver_iterations=solver_iterations)
     its = pbw.SOLVER_ITERATIONS if solver_iterations is None else int(solver_iterations)
     if its < 1:
         raise SimulationError(f"solver_iterations={its} must be at least 1")
-    scene = Scene(design, obj, mechanism=mechanism, seed=seed, approach=approach, solver_iterations=its)
+    dt = pbw.TIME_STEP_S if time_step_s is None else float(time_step_s)
+    if not 1e-5 <= dt <= 0.01:
+        raise SimulationError(f"time_step_s={dt!r} is out of range; allowed: 1e-05 to 0.01 s")
+
+    def once(step_s: float, iterations: int) -> Trajectory:
+        if trial == "pick_place":
+            from studio.sim.pick_place import run_pick_place
+
+            if approach != "top" or start is not None:
+                raise SimulationError("pick_place approaches from the top preset only, not "
+                                      f"{'a planned grasp' if start is not None else repr(approach)}")
+            return run_pick_place(design, obj, mechanism=mechanism, seed=seed, progress=progress, cancel=cancel,
+                                  solver_iterations=iterations, time_step_s=step_s)
+        if start is not None:
+            scene = start.scene(design, obj, mechanism=mechanism, seed=seed, time_step_s=step_s,
+                                solver_iterations=iterations)
+        else:
+            scene = Scene(design, obj, mechanism=mechanism, seed=seed, approach=approach, solver_iterations=iterations,
+                          time_step_s=step_s)
+        try:
+            traj = _run_scene(scene, trial, progress, cancel)
+            return traj if start is None else start.annotate(traj)
+        finally:
+            scene.close_world()
+
+    if verify:
+        from studio.sim.verify import verified
+
+        return verified(once, dt, its)
+    return once(dt, its)
+
+
+#: Closing outcomes after which a lift (or a pick) goes on.
+KEPT = ("held", "caged", "pulled_in")
+
+
+def _run_scene(scene: Scene, trial: str, progress: ProgressFn | None, cancel: CancelFn | None) -> Trajectory:
+    """Close (and lift) in a built scene; a diverged physics becomes the verdict `diverged`."""
     try:
         p_close = _progress_slice(progress, 0.0, 0.5 if trial == "lift" else 1.0)
         outcome, reason, metrics = _close(scene, p_close, cancel)
         if trial == "lift":
-            if outcome in ("held", "caged"):
+            if outcome in KEPT:
                 outcome, reason, more = _lift(scene, _progress_slice(progress, 0.5, 1.0), cancel)
                 metrics.update(more)
             else:
                 reason = f"not lifted: {reason}"
-        if progress is not None:
-            progress(1.0)
-        return scene.trajectory(trial, outcome, reason, metrics)
-    finally:
-        scene.close_world()
+    except SimulationDivergedError as exc:
+        ev = Evidence(touched=bool(np.isfinite(scene.first_t).any()), squeeze_n=(math.nan, math.nan),
+                      approach_displacement_mm=math.nan, displacement_mm=math.nan, diverged=str(exc))
+        outcome, reason, metrics = _verdict(scene, ev, {})
+    if progress is not None:
+        progress(1.0)
+    return scene.trajectory(trial, outcome, reason, metrics)
