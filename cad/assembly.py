@@ -152,8 +152,8 @@ def check_collisions(design: GripperDesign, num_angles: int = 7, resolution: str
     if int(num_angles) < 2:
         raise GeometryError(f"num_angles={num_angles!r} is too small; allowed: >= 2")
     parts = build_parts(design, resolution)
-    q1 = np.linspace(0.0, design.proximal_joint_limit_deg, int(num_angles))
-    q2 = np.linspace(0.0, design.distal_joint_limit_deg, int(num_angles))
+    q1 = np.linspace(design.proximal_open_stop_deg, design.proximal_joint_limit_deg, int(num_angles))
+    q2 = np.linspace(design.distal_open_stop_deg, design.distal_joint_limit_deg, int(num_angles))
     hits: list[CollisionHit] = []
     pairs = [(a, b) for a, b in itertools.combinations(COLLISION_BODIES, 2) if frozenset((a, b)) not in _MOUNTED]
     # both fingers close alike, so every pose is symmetric under the half turn about z that swaps the

@@ -221,7 +221,8 @@ class Drive:
 
 DRIVE_FIELDS: tuple[str, ...] = JOINT_FIELDS + (
     "knuckle_length_mm", "proximal_pulley_radius_mm", "distal_pulley_radius_mm", "proximal_joint_limit_deg",
-    "distal_joint_limit_deg", "spool_radius_mm", "coupled_pass_radius_mm",
+    "distal_joint_limit_deg", "spool_radius_mm", "coupled_pass_radius_mm", "proximal_open_stop_deg",
+    "distal_open_stop_deg",
 )
 
 
@@ -270,7 +271,9 @@ def drive(d: GripperDesign) -> Drive:
     od = bearing[2]
     fork_bottom = d.knuckle_length_mm - lay.slot_depth
     bearing_z = fork_bottom - 1.5 - od / 2 - td
-    q1, q2 = math.radians(d.proximal_joint_limit_deg), math.radians(d.distal_joint_limit_deg)
+    # the whole flexion range, from the open stops to the flexion stops
+    q1 = math.radians(d.proximal_joint_limit_deg - d.proximal_open_stop_deg)
+    q2 = math.radians(d.distal_joint_limit_deg - d.distal_open_stop_deg)
     travel = 0.5 * (r1 * q1 + r2 * q2)
     z_top = bearing_z + max(above, od / 2 + td) + c
     z_bot = bearing_z - below - travel - 1.0 - c

@@ -60,14 +60,14 @@ PART_NAMES: tuple[str, ...] = ("palm", "knuckle", "proximal", "distal", "carriag
 
 #: Every design field each part's geometry reads (the cache key of that part).
 PART_FIELDS: dict[str, tuple[str, ...]] = {
-    "knuckle": tuple(dict.fromkeys(geo.DRIVE_FIELDS + geo.SPRING_FIELDS["proximal"])),
+    "knuckle": tuple(dict.fromkeys(geo.DRIVE_FIELDS + geo.SPRING_FIELDS["proximal"] + ("proximal_open_stop_deg",))),
     "proximal": tuple(dict.fromkeys(
         geo.JOINT_FIELDS + geo.SPRING_FIELDS["proximal"] + geo.SPRING_FIELDS["distal"]
         + ("proximal_length_mm", "proximal_pulley_radius_mm", "distal_pulley_radius_mm",
-           "proximal_joint_limit_deg", "coupled_pass_radius_mm"))),
+           "proximal_joint_limit_deg", "coupled_pass_radius_mm", "proximal_open_stop_deg", "distal_open_stop_deg"))),
     "distal": tuple(dict.fromkeys(
         geo.JOINT_FIELDS + geo.SPRING_FIELDS["distal"]
-        + ("distal_length_mm", "distal_pulley_radius_mm", "distal_joint_limit_deg"))),
+        + ("distal_length_mm", "distal_pulley_radius_mm", "distal_joint_limit_deg", "distal_open_stop_deg"))),
     "carriage": geo.CARRIAGE_FIELDS,
     "spool": ("spool_radius_mm", "motor_shaft_diameter_mm", "tendon_diameter_mm", "print_clearance_mm",
               "min_wall_mm"),
@@ -134,11 +134,21 @@ def _tongue_profile_yz(j: geo.JointLayout, top_z: float, res: str, fork_joint_z:
     return shape
 
 
-def _fork_end_xz(j: geo.JointLayout, joint_z: float, res: str) -> CrossSection:
-    """Round cheek ends around the tip joint plus the dorsal open stop the child's body rests on."""
+def _fork_end_xz(j: geo.JointLayout, joint_z: float, open_deg: float, res: str) -> CrossSection:
+    """Round cheek ends around the tip joint plus the dorsal open stop the child's body rests on.
+
+    The stop lug is turned about the joint by the open stop angle, so the child's body face lies on
+    it at q = open_deg (a negative open stop turns it dorsally: the child opens past parallel).
+    """
     r = j.boss_r
-    stop = rect(-r, joint_z, -r + j.thickness / 4, joint_z + j.body_start - j.stop_gap)
-    return disk(0.0, joint_z, r, res) + stop
+    stop = rect(-r, 0.0, -r + j.thickness / 4, j.body_start - j.stop_gap)
+    # sketch X = link x, Y = link z; a joint turn q about +y is a turn of -q in the sketch plane
+    return disk(0.0, joint_z, r, res) + stop.rotate(-open_deg).translate((0.0, joint_z))
+
+
+def _lug_reach(j: geo.JointLayout, open_deg: float) -> float:
+    """How far a stop lug turned by a (negative) open stop reaches beyond the dorsal face [mm]."""
+    return j.body_start * math.sin(math.radians(max(-open_deg, 0.0)))
 
 
 def _tongue_cutters(d: GripperDesign, j: geo.JointLayout, joint: str, pulley_r: float, limit_deg: float,
@@ -146,26 +156,28 @@ def _tongue_cutters(d: GripperDesign, j: geo.JointLayout, joint: str, pulley_r: 
     """Bore, magnet pocket, spring seat and leg slot, and the anchored tendon groove of a tongue."""
     seat_r, seat_depth = geo.spring_seat(d, joint)
     spring = geo.torsion_spring(d, joint)
+    open_deg = getattr(d, f"{joint}_open_stop_deg")
     y0, y1 = j.tongue_y0, j.tongue_y1
     cut = [coaxial_y(0.0, 0.0, [(j.bore_r, y0 - 0.5, y0 + j.pin_depth), (seat_r, y0 - 0.5, y0 + seat_depth),
                                 (j.magnet_r, y1 - j.magnet_depth, y1 + 0.5)], res)]
-    # the spring's tongue leg: relaxed when the slot pair is 180° apart, i.e. at q = -preload
-    a_t = math.radians(90.0 - spring.preload_deg)
+    # the spring's tongue leg: relaxed when the slot pair is 180° apart, i.e. at q = open - preload
+    # (the preload is the spring's twist on the open stop)
+    a_t = math.radians(90.0 - spring.preload_deg + open_deg)
     u = (math.cos(a_t), math.sin(a_t))
     # leg slots run out from the axis through the bore, so they never graze the bore's wall
     leg = stroke([(0.0, 0.0), (u[0] * (seat_r + spring.leg_length_mm), u[1] * (seat_r + spring.leg_length_mm))],
                  spring.wire_mm / 2 + j.clearance, res)
     ys = y0 + seat_depth
     cut.append(extrude_xz(leg, ys - spring.wire_mm - j.clearance, ys + 0.2))
-    cut.extend(_groove(j, pulley_r, limit_deg, res))
+    cut.extend(_groove(j, pulley_r, limit_deg, res, open_deg))
     return cut
 
 
 def _fan(origin_fn: Callable[[float], tuple[float, float]], limit_rad: float, reach: float,
-         radius: float) -> list[np.ndarray]:
+         radius: float, open_rad: float = 0.0) -> list[np.ndarray]:
     """Skeleton of the region swept by a tendon leaving the link along (sin q, -cos q) from
-    origin_fn(q), q in [0, limit]: the quads between consecutive tangent lines (offset later)."""
-    qs = np.linspace(0.0, limit_rad, _arc_steps(limit_rad, radius))
+    origin_fn(q), q in [open, limit]: the quads between consecutive tangent lines (offset later)."""
+    qs = np.linspace(open_rad, limit_rad, _arc_steps(limit_rad - open_rad, radius))
     quads = []
     for qa, qb in zip(qs[:-1], qs[1:], strict=True):
         (ax, az), (bx, bz) = origin_fn(float(qa)), origin_fn(float(qb))
@@ -207,7 +219,7 @@ def _arc_steps(angle_rad: float, radius: float) -> int:
     return max(2, int(math.ceil(angle_rad / step)) + 1)
 
 
-def _groove(j: geo.JointLayout, r: float, limit_deg: float, res: str) -> list[Manifold]:
+def _groove(j: geo.JointLayout, r: float, limit_deg: float, res: str, open_deg: float = 0.0) -> list[Manifold]:
     """Tendon groove of pulley radius r: wrap arc, exit fan, anchor cross hole and knot pocket.
 
     The groove is centred at r + clearance with half width d/2 + clearance, so its bottom lies at
@@ -217,12 +229,15 @@ def _groove(j: geo.JointLayout, r: float, limit_deg: float, res: str) -> list[Ma
     rc = r + j.clearance
     theta_a = geo.anchor_angle_rad(limit_deg)
     limit = math.radians(limit_deg)
+    lo = math.radians(min(open_deg, 0.0))
     # the wrap arc shares the fan's angle grid so their polygonal floors coincide
-    step = limit / (_arc_steps(limit, rc) - 1)
-    ks = range(-int(math.ceil(math.radians(30) / step)), int(math.ceil(theta_a / step)) + 1)
-    arc = [(rc * math.cos(k * step), rc * math.sin(k * step)) for k in ks]
+    step = (limit - lo) / (_arc_steps(limit - lo, rc) - 1)
+    # the wrap arc starts 30° below parallel (at least 10° below the open stop), on the fan's grid
+    start = min(math.radians(-30.0), lo - math.radians(10.0))
+    ks = range(-int(math.ceil((lo - start) / step - 1e-9)), int(math.ceil((theta_a - lo) / step)) + 1)
+    arc = [(rc * math.cos(lo + k * step), rc * math.sin(lo + k * step)) for k in ks]
     reach = j.thickness + 2.0
-    fan = _fan(lambda q: (rc * math.cos(q), rc * math.sin(q)), limit, reach, rc)
+    fan = _fan(lambda q: (rc * math.cos(q), rc * math.sin(q)), limit, reach, rc, lo)
     anchor = arc[-1]
     sketch = _tendon_path(fan + _band(arc) + _band([anchor, (-j.boss_r - 1.0, anchor[1])]), a, res)
     knot_r = 1.5 * j.tendon + j.clearance
@@ -287,9 +302,9 @@ def build_knuckle(d: GripperDesign, resolution: str = "draft") -> Part:
     dr = geo.drive(d)
     K, r = d.knuckle_length_mm, j.boss_r
     ext, foot_t, screws = geo.knuckle_foot(d)
-    side = rect(-r, 0.5, r, K) + _fork_end_xz(j, K, res)
+    side = rect(-r, 0.5, r, K) + _fork_end_xz(j, K, d.proximal_open_stop_deg, res)
     body = extrude_xz(side, -j.width / 2 - 1.0, j.width / 2 + 1.0) ^ extrude_yz(
-        _fork_profile_yz(j, K + j.body_start, K, res), -r - 1.0, r + 1.0)
+        _fork_profile_yz(j, K + j.body_start, K, res), -r - 1.0 - _lug_reach(j, d.proximal_open_stop_deg), r + 1.0)
     foot_outline = chamfer_rect(-r - 1.5, -j.width / 2 - ext, r + 1.5, j.width / 2 + ext, 1.5)
     for sx, sy in screws:
         foot_outline = foot_outline - disk(sx, sy, geo.KNUCKLE_SCREW_HOLE_MM / 2, res)
@@ -317,14 +332,14 @@ def build_proximal(d: GripperDesign, resolution: str = "draft") -> Part:
     res = check_resolution(resolution)
     j = geo.joint_layout(d)
     L1, r = d.proximal_length_mm, j.boss_r
-    side = disk(0.0, 0.0, r, res) + rect(-r, 0.0, r, L1) + _fork_end_xz(j, L1, res)
+    side = disk(0.0, 0.0, r, res) + rect(-r, 0.0, r, L1) + _fork_end_xz(j, L1, d.distal_open_stop_deg, res)
     body = extrude_xz(side, -j.width / 2 - 1.0, j.width / 2 + 1.0) ^ extrude_yz(
-        _tongue_profile_yz(j, L1 + j.body_start, res, L1), -r - 1.0, r + 1.0)
+        _tongue_profile_yz(j, L1 + j.body_start, res, L1), -r - 1.0 - _lug_reach(j, d.distal_open_stop_deg), r + 1.0)
     r1, r2 = d.proximal_pulley_radius_mm, d.distal_pulley_radius_mm
     r_pass = geo.pass_radius_mm(d)
     a = j.groove_half
     limit = math.radians(d.proximal_joint_limit_deg)
-    fan = _fan(lambda q: (r_pass, 0.0), limit, j.thickness + 2.0, r_pass)
+    fan = _fan(lambda q: (r_pass, 0.0), limit, j.thickness + 2.0, r_pass, math.radians(d.proximal_open_stop_deg))
     branch2 = _tendon_path(fan + _band([(r_pass, 0.0), (r2, L1)]), a, res)
     cut = [
         *_tongue_cutters(d, j, "proximal", r1, d.proximal_joint_limit_deg, res),

@@ -160,9 +160,10 @@ def urdf_package_files(design: GripperDesign, resolution: str = "draft") -> dict
             ("distal", f"{pre}_proximal", design.proximal_length_mm, design.distal_pulley_radius_mm),
         ):
             limit_rad = math.radians(getattr(design, f"{joint}_joint_limit_deg"))
+            open_rad = math.radians(getattr(design, f"{joint}_open_stop_deg"))
             _add_joint(robot, f"{pre}_{joint}_joint", "revolute", parent, f"{pre}_{joint}",
                        np.array([0.0, 0.0, offset * MM]), (0.0, sign, 0.0),
-                       {"lower": 0.0, "upper": limit_rad, "effort": r * MM * f_max / 2, "velocity": 20.0}, damping)
+                       {"lower": open_rad, "upper": limit_rad, "effort": r * MM * f_max / 2, "velocity": 20.0}, damping)
         carriage_xyz = np.array([sign * dr.carriage_x, 0.0, dr.bearing_z_open]) * MM
         _add_joint(robot, f"{pre}_carriage_joint", "prismatic", f"{pre}_knuckle", f"{pre}_carriage", carriage_xyz,
                    (0.0, 0.0, -1.0), {"lower": 0.0, "upper": dr.travel_mm * MM, "effort": f_max, "velocity": 1.0})

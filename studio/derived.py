@@ -21,7 +21,7 @@ def derive(design: GripperDesign, *, with_ejection: bool = True) -> dict[str, An
     motor = MotorModel.from_design(design)
     f_stall = motor.max_force_n
     tau_stall = mech.joint_torques_nmm(f_stall)
-    q_open = np.zeros(2)
+    q_open = np.array(design.open_stops_rad)
     tip_net = tau_stall[1] - mech.spring_torques_nmm(q_open)[1]
     out: dict[str, Any] = {
         "mechanism": mech.name,

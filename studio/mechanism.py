@@ -1,7 +1,10 @@
 """Tendon networks of the four mechanisms (paper eq. 1-13), joint springs, the DC gearmotor.
 
 Pure numpy. Units: mm, rad, N, N·mm, s. Joint 1 is the knuckle-proximal joint, joint 2 the
-proximal-distal joint; q = 0 is the open stop, flexion is positive.
+proximal-distal joint; flexion is positive, q = 0 is parallel to the palm normal and each joint's
+open stop is `q_open_rad` (the design's open stops; negative opens past parallel). The laws work
+on the flexion from the open stop, θ = q - q_open, where the tendon is just taut and each spring
+has its preload; every method takes and returns the joint angles q themselves.
 
 Each mechanism gives, for one finger:
 
@@ -17,6 +20,7 @@ Each mechanism gives, for one finger:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -71,6 +75,15 @@ class FingerMechanism:
     q_max_rad: tuple[float, float]
     spring_tendon_n_per_mm: float
     tendon_stiffness_n_per_mm: float
+    q_open_rad: tuple[float, float] = (0.0, 0.0)  # the open stops (q_max_rad are the flexion stops)
+
+    @property
+    def range_rad(self) -> tuple[float, float]:
+        """Flexion range of each joint, from its open stop to its flexion stop."""
+        return (self.q_max_rad[0] - self.q_open_rad[0], self.q_max_rad[1] - self.q_open_rad[1])
+
+    def _theta(self, q1: float, q2: float) -> tuple[float, float]:
+        return q1 - self.q_open_rad[0], q2 - self.q_open_rad[1]
 
     @classmethod
     def from_design(cls, design: GripperDesign, mechanism: str | None = None) -> FingerMechanism:
@@ -80,17 +93,18 @@ class FingerMechanism:
         p1 = math.radians(design.proximal_spring_preload_deg)
         p2 = math.radians(design.distal_spring_preload_deg)
         qmax = design.joint_limits_rad
+        qopen = design.open_stops_rad
         if name == "sequential":
             # Single tendon over both pulleys: tau_j = r_j f. The distal waits until the force that
             # closes a free proximal to its stop is exceeded, i.e. until the proximal is blocked.
-            f_prox_full = k1 * (qmax[0] + p1) / r1
+            f_prox_full = k1 * (qmax[0] - qopen[0] + p1) / r1
             p2 = max(p2, SEQUENTIAL_PRELOAD_MARGIN_RATIO * r2 * f_prox_full / k2)
         return cls(
             name=name, r1_mm=r1, r2_mm=r2,
             r12_mm=design.coupled_pass_radius_mm if name in ("coupled", "spring_tendon") else 0.0,
             k_nmm_per_rad=(k1, k2), preload_rad=(p1, p2), q_max_rad=qmax,
             spring_tendon_n_per_mm=design.spring_tendon_stiffness_n_per_mm,
-            tendon_stiffness_n_per_mm=design.tendon_stiffness_n_per_mm,
+            tendon_stiffness_n_per_mm=design.tendon_stiffness_n_per_mm, q_open_rad=qopen,
         )
 
     # ---------------------------------------------------------------- statics
@@ -105,13 +119,13 @@ class FingerMechanism:
         return np.array([r1 * half + r12 * half, r2 * half])
 
     def spring_torques_nmm(self, q_rad: np.ndarray) -> np.ndarray:
-        """Return-spring torques k_j (q_j + preload_j) (opening, so subtract from the tendon's)."""
+        """Return-spring torques k_j (q_j - open_j + preload_j) (opening, so subtract from the tendon's)."""
         k = np.asarray(self.k_nmm_per_rad)
-        return k * (np.asarray(q_rad, dtype=float) + np.asarray(self.preload_rad))
+        return k * (np.asarray(q_rad, dtype=float) - np.asarray(self.q_open_rad) + np.asarray(self.preload_rad))
 
     def tendon_travel_mm(self, q_rad: np.ndarray) -> float:
-        """Actuator-side travel the joint angles take up (inextensible tendons)."""
-        q1, q2 = float(q_rad[0]), float(q_rad[1])
+        """Actuator-side travel the joint angles take up from the open stops (inextensible tendons)."""
+        q1, q2 = self._theta(float(q_rad[0]), float(q_rad[1]))
         if self.name == "movable_pulley":
             return 0.5 * (self.r1_mm * q1 + self.r2_mm * q2)
         if self.name == "sequential":
@@ -149,6 +163,7 @@ class FingerMechanism:
 
     def branch_tensions_scalar(self, u_mm: float, q1: float, q2: float) -> tuple[float, float, float]:
         """`branch_tensions` on plain floats, (f_n, tau1_nmm, tau2_nmm): the simulation calls it every step."""
+        q1, q2 = q1 - self.q_open_rad[0], q2 - self.q_open_rad[1]
         kt = self.tendon_stiffness_n_per_mm
         r1, r2, r12 = self.r1_mm, self.r2_mm, self.r12_mm
         if self.name == "movable_pulley":
@@ -177,23 +192,30 @@ class FingerMechanism:
         """Joint angles after `travel_mm` of tendon, with links held by contact where `blocked`.
 
         A blocked link keeps its angle (the contact takes the extra torque). Returns `stalled` when
-        the travel cannot be taken up: then the angles are the last reachable ones.
+        the travel cannot be taken up: then the angles are the last reachable ones. Angles in and
+        out are joint angles q; the laws below work on θ = q - q_open.
         """
         u = max(float(travel_mm), 0.0)
+        theta_b = self._theta(float(q_blocked[0]), float(q_blocked[1]))
         if self.name in ("movable_pulley", "sequential"):
-            return self._close_differential(u, blocked, q_blocked)
-        if self.name == "coupled":
-            return self._close_coupled(u, blocked, q_blocked)
-        return self._close_spring_tendon(u, blocked, q_blocked)
+            st = self._close_differential(u, blocked, theta_b)
+        elif self.name == "coupled":
+            st = self._close_coupled(u, blocked, theta_b)
+        else:
+            st = self._close_spring_tendon(u, blocked, theta_b)
+        if self.q_open_rad == (0.0, 0.0):
+            return st
+        o1, o2 = self.q_open_rad
+        return dataclasses.replace(st, q_rad=(st.q_rad[0] + o1, st.q_rad[1] + o2))
 
     def full_closing_travel_mm(self) -> float:
         """Travel that brings the free finger to its stops (or to where it can go no further)."""
         if self.name == "coupled":
             ratio = coupled_ratio(self.r1_mm, self.r12_mm, self.r2_mm)
-            q1_end = min(self.q_max_rad[0], self.q_max_rad[1] / ratio if ratio > 0 else math.inf)
+            q1_end = min(self.range_rad[0], self.range_rad[1] / ratio if ratio > 0 else math.inf)
             return self.r1_mm * q1_end
         if self.name == "spring_tendon":
-            return self.r12_mm * self.q_max_rad[0] + self.r2_mm * self.q_max_rad[1]
+            return self.r12_mm * self.range_rad[0] + self.r2_mm * self.range_rad[1]
         return self.tendon_travel_mm(np.array(self.q_max_rad))
 
     def _close_differential(self, u: float, blocked, q_blocked) -> ClosingState:
@@ -201,7 +223,7 @@ class FingerMechanism:
         r = np.array([self.r1_mm, self.r2_mm])
         k = np.array(self.k_nmm_per_rad)
         p = np.array(self.preload_rad)
-        qmax = np.array(self.q_max_rad)
+        qmax = np.array(self.range_rad)
         fixed = np.array(blocked, dtype=bool)
         qb = np.clip(np.array(q_blocked, dtype=float), 0.0, qmax)
 
@@ -237,7 +259,7 @@ class FingerMechanism:
 
     def _close_coupled(self, u: float, blocked, q_blocked) -> ClosingState:
         ratio = coupled_ratio(self.r1_mm, self.r12_mm, self.r2_mm)
-        qmax = np.array(self.q_max_rad)
+        qmax = np.array(self.range_rad)
         if any(blocked):
             # a non-stretchable network: one blocked link stops both (paper §II after eq. 4)
             i = 0 if blocked[0] else 1
@@ -259,7 +281,7 @@ class FingerMechanism:
         r1, r2, r12, ks = self.r1_mm, self.r2_mm, self.r12_mm, self.spring_tendon_n_per_mm
         k1, k2 = self.k_nmm_per_rad
         p1, p2 = self.preload_rad
-        qmax1, qmax2 = self.q_max_rad
+        qmax1, qmax2 = self.range_rad
         stalled = False
         if blocked[1]:
             q2 = q_blocked[1]
@@ -291,7 +313,7 @@ class FingerMechanism:
         # joint 1: r1 ks (u - r1 q1) + r12 f2 = k1 (q1 + p1), f2 = k2 (q2 + p2) / r2, q2 = (u - r12 q1)/r2
         num = r1 * ks * u + r12 * k2 * (u / r2 + p2) / r2 - k1 * p1
         den = r1 * r1 * ks + k1 + r12 * r12 * k2 / (r2 * r2)
-        return float(min(max(num / den, 0.0), self.q_max_rad[0]))
+        return float(min(max(num / den, 0.0), self.range_rad[0]))
 
 
 def _flags(mask: np.ndarray) -> tuple[bool, bool]:

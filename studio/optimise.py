@@ -638,16 +638,18 @@ class PulleyRatioFit:
 
 
 def fit_pulley_ratio(histories: Iterable[tuple[np.ndarray, np.ndarray]],
-                     joint_limits_rad: Sequence[float] | None = None) -> PulleyRatioFit:
+                     joint_limits_rad: Sequence[float] | None = None,
+                     open_stops_rad: Sequence[float] = (0.0, 0.0)) -> PulleyRatioFit:
     """Regress distal on proximal joint displacement through the origin over free motion.
 
     Args:
         histories: per finger closing, `(q, free)`: q (T, 2) proximal and distal angles [rad] in
             time order, free (T,) True while neither link of that finger is blocked by contact.
         joint_limits_rad: the joints' flexion stops. When given, an increment that starts or
-            ends with a joint at one of its stops (the open stop q = 0, where the spring preload
-            holds it until the tendon force overcomes it, or the flexion stop) is excluded too: a
-            stop blocks that link as a contact does. None: the contact masks only.
+            ends with a joint at one of its stops (the open stop `open_stops_rad`, where the spring
+            preload holds it until the tendon force overcomes it, or the flexion stop) is excluded
+            too: a stop blocks that link as a contact does. None: the contact masks only.
+        open_stops_rad: the joints' open stops.
 
     Returns:
         The fit; ratio and R² are NaN when no free-motion increment exists.
@@ -656,6 +658,7 @@ def fit_pulley_ratio(histories: Iterable[tuple[np.ndarray, np.ndarray]],
     y_parts: list[np.ndarray] = []
     num_h = num_g = excluded = 0
     limits = None if joint_limits_rad is None else np.asarray(joint_limits_rad, dtype=float) - 1e-9
+    opens = np.asarray(open_stops_rad, dtype=float) + 1e-9
     for q, free in histories:
         q = np.asarray(q, dtype=float)
         free = np.asarray(free, dtype=bool)
@@ -665,7 +668,7 @@ def fit_pulley_ratio(histories: Iterable[tuple[np.ndarray, np.ndarray]],
         d = np.diff(q, axis=0)
         ok = free[1:] & free[:-1] & (np.abs(d).sum(axis=1) > 0)
         if limits is not None:
-            at_stop = (q <= 1e-9) | (q >= limits)
+            at_stop = (q <= opens) | (q >= limits)
             ok &= ~at_stop[1:].any(axis=1) & ~at_stop[:-1].any(axis=1)
         excluded += int((~ok).sum())
         if ok.any():
@@ -749,9 +752,10 @@ def analyse_pool(design: GripperDesign, objects: Sequence[str] | str = "all", pe
         design=design, quality=score.quality, num_grasps=score.num_grasps,
         num_force_closure=score.num_force_closure, contact_classes=dict(score.extra["contact_classes"]),
         mean_contact_lag_mm=score.extra["mean_contact_lag_mm"],
-        reasons=dict(score.reasons), fit=fit_pulley_ratio(histories_of(pools), design.joint_limits_rad),
+        reasons=dict(score.reasons), fit=fit_pulley_ratio(histories_of(pools), design.joint_limits_rad,
+                                                          design.open_stops_rad),
         fit_with_stops=fit_pulley_ratio(histories_of(pools)),
-        contact_fit=fit_contact_ratio(np.concatenate([p.contact_q_rad for p in pools])),
+        contact_fit=fit_contact_ratio(np.concatenate([p.contact_q_rad for p in pools]) - design.open_stops_rad),
         pulley_ratio=design.pulley_ratio, free_closing_ratio=FingerMechanism.from_design(design).free_closing_ratio(),
     )
 

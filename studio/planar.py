@@ -301,7 +301,7 @@ def _overlaps_static(design: GripperDesign, pts: np.ndarray) -> bool:
         k = geom.knuckle_corners()
         if ((pts[:, 0] >= k[0, 0]) & (pts[:, 0] <= k[1, 0]) & (pts[:, 1] <= k[2, 1])).any():
             return True
-        for s, d, n, length in geom.link_frames(np.zeros((1, 2))):
+        for s, d, n, length in geom.link_frames(np.array([design.open_stops_rad])):
             if points_in_link(pts, s, d, n, length, geom.thickness_mm).any():
                 return True
     return False

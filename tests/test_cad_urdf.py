@@ -62,8 +62,10 @@ def test_every_link_collides_through_convex_pieces(urdf_path):
 def test_pybullet_joints_have_the_design_types_limits_and_axes(bullet):
     client, body, joints = bullet
     want = {
-        "finger_{}_proximal_joint": (pb.JOINT_REVOLUTE, 0.0, math.radians(DESIGN.proximal_joint_limit_deg)),
-        "finger_{}_distal_joint": (pb.JOINT_REVOLUTE, 0.0, math.radians(DESIGN.distal_joint_limit_deg)),
+        "finger_{}_proximal_joint": (pb.JOINT_REVOLUTE, math.radians(DESIGN.proximal_open_stop_deg),
+                                     math.radians(DESIGN.proximal_joint_limit_deg)),
+        "finger_{}_distal_joint": (pb.JOINT_REVOLUTE, math.radians(DESIGN.distal_open_stop_deg),
+                                   math.radians(DESIGN.distal_joint_limit_deg)),
         "finger_{}_carriage_joint": (pb.JOINT_PRISMATIC, 0.0, geo.drive(DESIGN).travel_mm * 1e-3),
     }
     for i, sign in ((0, 1.0), (1, -1.0)):

@@ -19,7 +19,8 @@ from studio.mechanism import (
 
 
 def mech(name, **changes):
-    return FingerMechanism.from_design(GripperDesign().replace(**changes), name)
+    # the hand-worked numbers take the open stops at parallel (q = 0), as the paper draws them
+    return FingerMechanism.from_design(GripperDesign(proximal_open_stop_deg=0.0).replace(**changes), name)
 
 
 def test_each_bifurcation_halves_the_tendon_force_eq7():

@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from objects.library import get_object
 from studio.design import GripperDesign
@@ -44,7 +45,8 @@ def test_at_t0_the_simulated_palm_and_links_sit_where_the_planner_put_them():
     assert layout.placed.pose == "on_side"  # the frames only agree if the plan is on the object as placed
     grasp = plan_grasps(design, layout.placed, num_grasps=6, seed=0)[0]
     wTg = world_T_gripper(layout, grasp)
-    expected = link_poses(design, np.zeros((2, 2)))
+    q_open = design.open_stops_rad
+    expected = link_poses(design, np.broadcast_to(q_open, (2, 2)))
     scene = grasp_scene(design, obj, layout, grasp)
     try:
         frames = scene.world.link_frames(scene.gripper_id, scene.body_links)
@@ -52,7 +54,11 @@ def test_at_t0_the_simulated_palm_and_links_sit_where_the_planner_put_them():
             want = wTg @ np.r_[expected[name][:3, 3] * 1e-3, 1.0]
             got = _pose_matrix(pos, xyzw)
             assert np.linalg.norm(got[:3, 3] - want[:3]) < 1e-3, name
-            assert np.abs(got[:3, :3] - wTg[:3, :3]).max() < 1e-3, name
+            # URDF link frames: the gripper's, turned about the joint axis (0, ±1, 0) by the open stops
+            i = 1 if name.startswith("finger_1") else 0
+            turn = {"proximal": q_open[0], "distal": q_open[0] + q_open[1]}.get(name.rsplit("_", 1)[-1], 0.0)
+            want_R = wTg[:3, :3] @ Rotation.from_rotvec([0.0, (1.0, -1.0)[i] * turn, 0.0]).as_matrix()
+            assert np.abs(got[:3, :3] - want_R).max() < 1e-3, name
         p, q = scene.object_pose()
         wTo = world_T_object(layout)
         assert np.linalg.norm(p - wTo[:3, 3]) < 1e-6
@@ -79,7 +85,7 @@ def test_every_row_has_both_predictions(bottle_check):
         for f in range(2):
             touched = any(name.startswith(f"finger_{f}_") for name in r.sim_touched)
             assert np.isfinite(r.q_sim_contact_rad[f]).all() == touched
-        assert r.outcome in ("held", "caged", "ejected", "missed")
+        assert r.outcome in ("held", "caged", "ejected", "pulled_in", "missed")
         assert np.isfinite(r.object_displacement_mm) and r.object_displacement_mm >= 0
         assert set(r.contact_error_mm) <= set(r.planner_links) & set(r.sim_links)
     for s in bottle_check.skipped:

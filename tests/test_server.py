@@ -15,11 +15,12 @@ import trimesh
 import viser.transforms as vtf
 from viser_client import HeadlessClient
 
-from studio.design import GripperDesign
+from studio.design import FIELD_SPECS, GripperDesign
 from studio.server.app import StudioApp
+from studio.server.panels import panel_label
 from studio.server.tab import StudioTab
 
-SLIDER = "Proximal length [mm]"
+SLIDER = panel_label(FIELD_SPECS["proximal_length_mm"])
 
 
 @pytest.fixture()
@@ -105,7 +106,7 @@ def test_a_fast_drag_coalesces_and_ends_on_the_last_value(app, client):
 
 def test_a_refused_value_shows_a_notification_and_resets_the_slider(app, client):
     tab = _tab(app)
-    client.set_value("Palm width [mm]", 30.0)  # leaves < 20 mm between the open fingers
+    client.set_value(panel_label(FIELD_SPECS["palm_width_mm"]), 30.0)  # leaves < 20 mm between the open fingers
     client.wait_for(lambda: client.find("NotificationShowMessage"))
     note = client.find("NotificationShowMessage")[-1]["props"]
     assert note["title"] == "Change refused" and "palm_width_mm" in note["body"]
@@ -189,7 +190,7 @@ def test_a_design_saved_by_name_loads_back_from_the_files_tab(app, client):
 
 def test_undo_puts_the_previous_value_back_in_the_panel(app, client):
     tab = _tab(app)
-    client.set_value("Distal length [mm]", 30.0)
+    client.set_value(panel_label(FIELD_SPECS["distal_length_mm"]), 30.0)
     client.wait_for(lambda: tab.session.design.distal_length_mm == 30.0)
     client.set_value("History", "Undo")
     client.wait_for(lambda: tab.fields["distal_length_mm"].value == 44.4)

@@ -77,6 +77,7 @@ def test_joint_torques_subtract_spring_and_damping_from_the_tendon():
     tau1, tau2 = drive.step(0.1, 0.2, 1.0, -1.0)  # nothing wound yet: springs and damping only
     k1, k2 = drive.mech.k_nmm_per_rad
     p1, p2 = drive.mech.preload_rad
+    o1, o2 = drive.mech.q_open_rad  # the preload is the spring's twist at the open stop
     c = design.joint_damping_nmms_per_rad * 1e-3
-    assert tau1 == pytest.approx(-k1 * (0.1 + p1) * 1e-3 - c)
-    assert tau2 == pytest.approx(-k2 * (0.2 + p2) * 1e-3 + c)
+    assert tau1 == pytest.approx(-k1 * (0.1 - o1 + p1) * 1e-3 - c)
+    assert tau2 == pytest.approx(-k2 * (0.2 - o2 + p2) * 1e-3 + c)

@@ -81,3 +81,18 @@ def test_grasp_specs_name_what_is_wrong(pool_file, tmp_path):
         parse_grasp_spec(f"{pool_file}:999")
     with pytest.raises(GraspSpecError, match="neither a grasp index"):
         parse_grasp_spec(f"{pool_file}:first")
+
+
+def test_the_session_simulates_a_planned_grasp_from_its_pose_and_replays_it(tmp_path):
+    from studio.session import DesignStore, Session
+
+    session = Session(store=DesignStore(tmp_path), autosave=False)
+    session.select_object("tennis_ball")
+    pool = session.plan_grasps(2, seed=0)
+    assert len(pool) >= 1
+    traj = session.simulate("close", grasp=0)
+    assert traj.metadata["grasp"]["index"] == 0 and traj.metadata["approach"] == "planned"
+    assert traj.metadata["verdict"]["outcome"] == traj.outcome
+    assert session.replay is not None and session.last_trajectory is traj
+    with pytest.raises(Exception, match="allowed: 0 to"):
+        session.simulate("close", grasp=len(pool))

@@ -9,7 +9,16 @@ from scipy.spatial import ConvexHull
 from objects.library import get_object
 from studio.design import GripperDesign
 from studio.errors import SimulationError
-from studio.sim.layout import DOWN_WXYZ, MAX_HULL_VERTICES, SIDE_WXYZ, start_layout, thin_hull
+from studio.sim.layout import (
+    DOWN_WXYZ,
+    MAX_HULL_VERTICES,
+    SIDE_WXYZ,
+    TABLE_CLEARANCE_M,
+    open_finger_profile_mm,
+    start_layout,
+    thin_hull,
+    top_palm_height_m,
+)
 
 
 def test_thinned_hull_keeps_at_most_the_vertex_budget_and_stays_within_a_millimetre_and_a_half():
@@ -28,16 +37,30 @@ def test_top_approach_lays_the_bottle_across_the_fingers_and_keeps_the_fingertip
     assert lay.placed.pose == "on_side" and lay.palm_wxyz == DOWN_WXYZ
     b = lay.object_model.bounds_m()
     assert b[1][1] - b[0][1] > 0.15  # the long axis lies along y, the joint axes
-    finger_m = (design.knuckle_length_mm + design.proximal_length_mm + design.distal_length_mm) * 1e-3
-    assert lay.palm_position_m[2] > finger_m
+    _, deepest_mm = open_finger_profile_mm(design)
+    assert lay.palm_position_m[2] >= deepest_mm * 1e-3 + TABLE_CLEARANCE_M - 1e-9
 
 
 def test_an_object_wider_than_the_open_fingers_starts_below_the_fingertips_not_between_them():
-    design = GripperDesign()
-    lay = start_layout(design, get_object("master_chef_can"))  # 102 mm > 72 mm between the fingers
+    design = GripperDesign(proximal_open_stop_deg=0.0)  # open to parallel: 72 mm between the fingers
+    lay = start_layout(design, get_object("master_chef_can"))  # 102 mm
     top = lay.object_model.bounds_m()[1][2] - lay.object_model.bounds_m()[0][2]
     finger_m = (design.knuckle_length_mm + design.proximal_length_mm + design.distal_length_mm) * 1e-3
     assert lay.palm_position_m[2] > top + finger_m
+
+
+def test_splayed_fingers_straddle_the_widest_can_with_the_palm_as_low_as_they_allow():
+    design = GripperDesign()  # the default open stop splays the fingers
+    lay = start_layout(design, get_object("master_chef_can"))
+    top = lay.object_model.bounds_m()[1][2] - lay.object_model.bounds_m()[0][2]
+    profile, deepest_mm = open_finger_profile_mm(design)
+    palm = lay.palm_position_m[2]
+    assert palm < top + deepest_mm * 1e-3  # the fingertips reach below the can's top: it is between them
+    assert palm >= deepest_mm * 1e-3 + TABLE_CLEARANCE_M - 1e-9
+    # one millimetre lower and the can would not pass between the splayed links (or the tips touch the table)
+    width = lay.object_model.bounds_m()[1][0] - lay.object_model.bounds_m()[0][0]
+    assert top_palm_height_m(design, width, top) == pytest.approx(palm)
+    assert profile[-1, 1] > 0.5e3 * width  # the splayed fingertips are wider apart than the can
 
 
 def test_side_approach_stands_the_object_and_puts_the_palm_next_to_it():

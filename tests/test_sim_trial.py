@@ -63,10 +63,11 @@ def test_free_closing_ratio_matches_the_quasi_static_mechanism_model(mechanism):
     try:
         scene.set_motor(1.0)
         scene.run(0.6)
-        q = _q_series(scene)[:, 0]  # finger 0
+        q = _q_series(scene)[:, 0] - design.open_stops_rad  # finger 0, flexion from the open stops
     finally:
         scene.close_world()
-    # both links free: inside (0.1, 0.45) rad, past the preloads, before any stop or finger contact
+    # both links free: flexed (0.1, 0.45) rad from the open stops, past the preloads, before any stop or
+    # finger contact
     free = (q[:, 0] > 0.1) & (q[:, 1] > 0.1) & (q[:, 0] < 0.45) & (q[:, 1] < 0.45)
     assert free.sum() > 50
     slope = np.polyfit(q[free, 0], q[free, 1], 1)[0]
@@ -74,8 +75,9 @@ def test_free_closing_ratio_matches_the_quasi_static_mechanism_model(mechanism):
 
 
 def _blocked_scene(mechanism: str) -> tuple[Scene, float]:
-    """Both proximal links run into fixed stops a little way into their closing."""
-    design = GripperDesign()
+    """Both proximal links run into fixed stops a little way into their closing (open stops at parallel, so
+    that both joints start from q = 0 and the stop angle is gap / lever)."""
+    design = GripperDesign(proximal_open_stop_deg=0.0)
     scene = _sideways_scene(design, mechanism)
     # In the sideways pose gripper x is world y; finger 0's inner face is at y = -(palm - t)/2.
     inner = (design.palm_width_mm - design.link_thickness_mm) / 2 * 1e-3
@@ -108,9 +110,11 @@ def test_a_blocked_proximal_lets_the_distal_keep_closing_under_movable_pulley_bu
 
 
 @pytest.mark.slow
-def test_a_light_object_is_held_through_lift_and_shake_by_the_default_design():
+def test_a_light_object_is_held_through_lift_and_shake_by_fingers_that_open_to_parallel():
+    """From the top preset. With the default open stop (-20°) the splayed distals swing under the lying
+    bottle and cradle it (pulled_in, then dropped in the lift): docs/verdicts.md."""
     obj = get_object("pet_bottle_500ml_empty")
-    traj = run_trial(GripperDesign(), obj, "lift", seed=0)
+    traj = run_trial(GripperDesign(proximal_open_stop_deg=0.0), obj, "lift", seed=0)
     assert obj.mass_g <= 60
     assert traj.outcome == "held", traj.reason
     assert traj.metrics["slip_mm"] < 5.0
@@ -174,7 +178,7 @@ def test_close_trial_records_poses_contacts_sensors_and_round_trips_through_npz(
     assert traj.q_rad.shape == traj.sensor_q_rad.shape == (T, 2, 2)
     # the hall readings follow the joints within noise and quantisation
     assert np.abs(traj.sensor_q_rad - traj.q_rad).max() < math.radians(2.0)
-    assert traj.carriage_mm[-1].min() > 0.0 and traj.outcome in ("held", "caged", "ejected", "missed")
+    assert traj.carriage_mm[-1].min() > 0.0 and traj.outcome in ("held", "caged", "ejected", "pulled_in", "missed")
     path = traj.save(tmp_path / "close.npz")
     back = Trajectory.load(path)
     assert back.same_as(traj)
@@ -190,7 +194,9 @@ def test_loading_a_file_that_is_not_a_trajectory_names_the_file(tmp_path):
 
 @pytest.mark.slow
 def test_pick_and_place_with_the_arm_puts_the_empty_bottle_down_at_the_target():
-    traj = run_trial(GripperDesign(), get_object("pet_bottle_500ml_empty"), "pick_place", seed=0)
+    # open stops at parallel: the top preset's pinch of the lying bottle (see the lift test above)
+    traj = run_trial(GripperDesign(proximal_open_stop_deg=0.0), get_object("pet_bottle_500ml_empty"), "pick_place",
+                     seed=0)
     assert traj.outcome == "placed", traj.reason
     assert traj.metrics["placement_error_mm"] < 30.0
     assert traj.metrics["carried_mm"] > 250.0

@@ -6,7 +6,7 @@ import argparse
 
 from studio.cli import add_design_options, add_json_option, design_from_args, emit, field_help_lines
 from studio.derived import derive, format_derived
-from studio.design import FIELD_SPECS, GripperDesign, load_design
+from studio.design import FIELD_SPECS, SOURCES, GripperDesign, load_design
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -27,7 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_json_option(check)
     check.set_defaults(handler=_check)
 
-    fields = dsub.add_parser("fields", help="list every design field with its unit, bounds and default")
+    fields = dsub.add_parser("fields", help="list every design field with its unit, bounds, default and where the "
+                             "default comes from (paper with its section, derived, or assumed with the reason)")
     add_json_option(fields)
     fields.set_defaults(handler=_fields)
 
@@ -55,8 +56,13 @@ def _check(args: argparse.Namespace) -> int:
 def _fields(args: argparse.Namespace) -> int:
     data = [
         {"name": s.name, "label": s.label, "group": s.group, "kind": s.kind, "min": s.lo, "max": s.hi,
-         "step": s.step, "default": s.default, "choices": list(s.choices), "help": s.help}
+         "step": s.step, "default": s.default, "choices": list(s.choices), "help": s.help,
+         "source": s.source, "source_note": s.source_note}
         for s in FIELD_SPECS.values()
     ]
-    emit(args, data, "\n".join(field_help_lines()))
+    lines = [f"{line}\n{'':36s} [{s.source}] {s.source_note}"
+             for line, s in zip(field_help_lines(), FIELD_SPECS.values(), strict=True)]
+    counts = {k: sum(s.source == k for s in FIELD_SPECS.values()) for k in SOURCES}
+    lines.append(", ".join(f"{v} {k}" for k, v in counts.items()) + f" of {len(FIELD_SPECS)} fields")
+    emit(args, data, "\n".join(lines))
     return 0

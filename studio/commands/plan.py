@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -19,8 +20,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_design_options(p)
     p.add_argument("--objects", default="all", metavar="all|NAME,...",
                    help="objects to plan on: 'all' (default) or comma-separated library names")
-    p.add_argument("--per-object", type=int, default=42, metavar="N",
-                   help="grasps wanted per object (default 42: the paper's 760 over 18 objects)")
+    p.add_argument("--per-object", type=int, default=None, metavar="N",
+                   help="grasps wanted per object (default: the paper's pool of 760 shared over the objects, "
+                   "rounded up: 43 each for the 18 library objects)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="planner seed (default 0)")
     p.add_argument("--mechanism", default=None, metavar="NAME", help="override the design's mechanism")
     p.add_argument("--lying", action="store_true",
@@ -50,7 +52,7 @@ def _object_names(spec: str) -> list[str]:
 def _plan(args: argparse.Namespace) -> int:
     from studio.grasp.pool import build_pool
 
-    if args.per_object < 1:
+    if args.per_object is not None and args.per_object < 1:
         raise UsageError(f"--per-object {args.per_object}: must be at least 1")
     if args.check_sim < 0:
         raise UsageError(f"--check-sim {args.check_sim}: must be at least 0")
@@ -58,6 +60,10 @@ def _plan(args: argparse.Namespace) -> int:
     if args.mechanism is not None:
         design = design.replace(mechanism=args.mechanism)
     names = _object_names(args.objects)
+    if args.per_object is None:
+        from studio.grasp.pool import PAPER_POOL_SIZE
+
+        args.per_object = math.ceil(PAPER_POOL_SIZE / len(names))
     start = time.perf_counter()
     with _ProgressBar(len(names), enabled=sys.stderr.isatty() and not args.json) as progress:
         targets: list[Any] = list(names)

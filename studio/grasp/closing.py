@@ -106,7 +106,7 @@ def _model_cached(design: GripperDesign, mechanism: str) -> ClosingModel:
     travel = np.linspace(0.0, u_end, NUM_PATH_SAMPLES)
     q = np.array([mech.close(float(u)).q_rad for u in travel])
     q = np.maximum.accumulate(q, axis=0)  # the closing law is monotone; guard round-off
-    q1s = np.linspace(0.0, mech.q_max_rad[0], NUM_REACH_SAMPLES)
+    q1s = np.linspace(mech.q_open_rad[0], mech.q_max_rad[0], NUM_REACH_SAMPLES)
     q2s = []
     for q1 in q1s:
         u = last_ok((True, False), (float(q1), 0.0))
@@ -373,14 +373,25 @@ def _close_finger0(m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.nd
 
 
 def _initial_overlap(m: ClosingModel, pts: np.ndarray, seg: np.ndarray, num: int) -> np.ndarray:
+    """Whether each candidate's outline cuts the palm (z < 0), a knuckle, or a link in the open pose
+    (on the open stops: the first sample of the closing path)."""
     h = m.half_thickness_mm
     bx = m.base_x_mm
     x = pts[:, 0]
     z = pts[:, 1]
     bad = z < 0.0
-    for side in (1.0, -1.0):
-        xs = side * x
-        bad |= (np.abs(xs - bx) <= h) & (z <= m.knuckle_mm + m.proximal_mm + m.distal_mm)
+    q_open = np.broadcast_to(m.path_q_rad[0], (2, 2))
+    rects = link_rectangles(m, q_open)  # (2 fingers, 2 links, 4, 2)
+    for f, side in ((0, 1.0), (1, -1.0)):
+        bad |= (np.abs(side * x - bx) <= h) & (z <= m.knuckle_mm)
+        for k in range(2):
+            c = rects[f, k]
+            start, end = 0.5 * (c[0] + c[3]), 0.5 * (c[1] + c[2])
+            d = (end - start) / np.linalg.norm(end - start)
+            n = np.array([-d[1], d[0]])
+            rel = pts - start
+            along, across = rel @ d, rel @ n
+            bad |= (along >= 0.0) & (along <= np.linalg.norm(end - start)) & (np.abs(across) <= h)
     hit = np.zeros(num, dtype=bool)
     np.logical_or.at(hit, seg, bad)
     return hit

@@ -150,8 +150,12 @@ def _target(obj: Any, design: GripperDesign, friction_ratio: float | None) -> _T
 
 
 def aperture_mm(design: GripperDesign) -> float:
-    """Free width between the open fingers' inner faces."""
-    return design.palm_width_mm - design.link_thickness_mm
+    """Widest free width between the open fingers' inner faces: between the knuckles when the open
+    stops are at parallel, at the fingertips when the fingers open past it (splay)."""
+    model = ClosingModel.from_design(design)
+    rects = link_rectangles(model, np.broadcast_to(model.path_q_rad[0], (2, 2)))
+    inner = rects[0, :, :2, 0]  # finger 0 (x < 0): its links' inner-face corners
+    return max(design.palm_width_mm - design.link_thickness_mm, float(-2.0 * inner.min()))
 
 
 def fitting_slices(design: GripperDesign, mesh: trimesh.Trimesh) -> list[Slice]:
@@ -265,7 +269,7 @@ def _evaluate(design: GripperDesign, target: _Target, slices: list[Slice], cands
     room = aperture_mm(design) - 2 * FIT_CLEARANCE_MM
     body = body_envelope(design)
     model = ClosingModel.from_design(design, mechanism)
-    open_links = link_outline_points(model, np.zeros((2, 2)))
+    open_links = link_outline_points(model, np.broadcast_to(model.path_q_rad[0], (2, 2)))  # on the open stops
     theta, gap, lat = cands[:, 1], cands[:, 2], cands[:, 3]
     xg, zg = _frames(theta)
     n = len(cands)

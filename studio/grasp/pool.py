@@ -33,6 +33,8 @@ from studio.grasp.quality import pool_quality
 MAX_CONTACTS = 4
 #: Grasps per object in the paper's pool: 760 over 18 objects.
 PAPER_GRASPS_PER_OBJECT = 42
+#: The paper's pool size (§IV): `studio plan` asks each object for its share, rounded up.
+PAPER_POOL_SIZE = 760
 POOL_FORMAT_VERSION = 1
 
 _ARRAYS = ("object_index", "object_T_gripper", "contact_points_mm", "contact_normals", "contact_finger",

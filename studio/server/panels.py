@@ -14,16 +14,30 @@ from studio.design import FIELD_SPECS, GROUPS, FieldSpec, GripperDesign
 FieldCallback = Callable[[str, Any], None]
 
 
+#: The small mark beside each input's label: where the field's default comes from.
+SOURCE_MARKS = {"paper": "· paper", "derived": "· derived", "assumed": "· assumed"}
+
+
+def panel_label(spec: FieldSpec) -> str:
+    """The input's label: the field's label and its provenance mark (e.g. "Knuckle length [mm] · paper")."""
+    return f"{spec.label} {SOURCE_MARKS[spec.source]}"
+
+
+def _hint(spec: FieldSpec) -> str:
+    return f"{spec.help}. Default {spec.default}: {spec.source} — {spec.source_note}"
+
+
 def add_field_input(gui: viser.GuiApi, spec: FieldSpec, value: Any) -> Any:
-    """A slider for a number field, a dropdown for a choice field; the help text is the hover hint."""
+    """A slider for a number field, a dropdown for a choice field; the hover hint is the help text and
+    the provenance of the default (the label carries the short mark)."""
+    label, hint = panel_label(spec), _hint(spec)
     if spec.kind == "choice":
-        return gui.add_dropdown(spec.label, spec.choices, initial_value=value, hint=spec.help)
+        return gui.add_dropdown(label, spec.choices, initial_value=value, hint=hint)
     assert spec.lo is not None and spec.hi is not None and spec.step is not None
     if spec.kind == "int":
-        return gui.add_slider(spec.label, min=int(spec.lo), max=int(spec.hi), step=int(spec.step),
-                              initial_value=int(value), hint=spec.help)
-    return gui.add_slider(spec.label, min=spec.lo, max=spec.hi, step=spec.step, initial_value=float(value),
-                          hint=spec.help)
+        return gui.add_slider(label, min=int(spec.lo), max=int(spec.hi), step=int(spec.step),
+                              initial_value=int(value), hint=hint)
+    return gui.add_slider(label, min=spec.lo, max=spec.hi, step=spec.step, initial_value=float(value), hint=hint)
 
 
 def build_design_panels(gui: viser.GuiApi, design: GripperDesign, on_change: FieldCallback,

@@ -63,7 +63,9 @@ class FingerDrive:
         self._b = GEARBOX_VISCOUS_RATIO * self._slope
         self._rs_mm = m.spool_radius_mm
         self._k1, self._k2 = self.mech.k_nmm_per_rad
-        self._p1, self._p2 = self.mech.preload_rad
+        # spring twist at q: preload at the open stop plus the flexion from it
+        self._p1 = self.mech.preload_rad[0] - self.mech.q_open_rad[0]
+        self._p2 = self.mech.preload_rad[1] - self.mech.q_open_rad[1]
         self._c = design.joint_damping_nmms_per_rad * 1e-3  # N·m·s/rad
         self.state = MotorState()
         self.command = 1.0  # +1 close (wind), -1 open (unwind), 0 off

@@ -121,6 +121,51 @@ def placed_object(obj: Any) -> Any:
     return obj
 
 
+def open_finger_profile_mm(design: GripperDesign) -> tuple[np.ndarray, float]:
+    """Finger 0's inner face on the open stops as a polyline (depth below the palm face, |x| from the
+    centre) [mm], knuckle first, and the open fingers' deepest point (their lowest, pointing down)."""
+    from studio.grasp.closing import ClosingModel, link_rectangles
+    from studio.grasp.planner import link_outline_points
+
+    model = ClosingModel.from_design(design)
+    q_open = np.broadcast_to(model.path_q_rad[0], (2, 2))
+    rects = link_rectangles(model, q_open)[0]  # finger 0: (2 links, 4 corners, 2)
+    inner_x = model.base_x_mm + model.half_thickness_mm
+    pts = [(0.0, inner_x), (model.knuckle_mm, inner_x)]
+    for k in range(2):  # the inner face runs from corner 0 to corner 1 of each link
+        pts += [(float(rects[k, 0, 1]), float(rects[k, 0, 0])), (float(rects[k, 1, 1]), float(rects[k, 1, 0]))]
+    profile = np.array([(z, abs(x)) for z, x in pts])
+    deepest = float(link_outline_points(model, q_open)[..., 1].max())
+    return profile, deepest
+
+
+def top_palm_height_m(design: GripperDesign, width_m: float, top_m: float) -> float:
+    """The lowest palm height for a top approach at which an object `width_m` across the fingers and
+    `top_m` tall passes between the open (possibly splayed) fingers, the fingertips clear of the
+    table and the palm clear of its top; if it can never pass, the fingertips above its top."""
+    profile, deepest = open_finger_profile_mm(design)
+    half = (0.5 * width_m + FINGER_GAP_MARGIN_M) * 1e3
+    top, low = top_m * 1e3, deepest + TABLE_CLEARANCE_M * 1e3
+    high = top + deepest + TABLE_CLEARANCE_M * 1e3  # the fingertips above its top
+
+    def passes(palm: float) -> bool:
+        s = np.linspace(max(palm - top, 0.0), min(palm, deepest), 64)  # the object's depths beside the fingers
+        if s[0] >= s[-1]:
+            return False  # all of it below the fingertips: not between them (that is `high`)
+        gap = np.full(len(s), np.inf)
+        for (z0, x0), (z1, x1) in zip(profile[:-1], profile[1:], strict=True):
+            lo, hi = min(z0, z1), max(z0, z1)
+            on = (s >= lo) & (s <= hi)
+            x = x0 if hi - lo < 1e-9 else x0 + (x1 - x0) * (s - z0) / (z1 - z0)
+            gap = np.where(on, np.minimum(gap, x), gap)
+        return bool((gap >= half).all())
+
+    for palm in np.arange(max(low, top + PALM_CLEARANCE_M * 1e3), high, 1.0):
+        if passes(float(palm)):
+            return float(palm) * 1e-3
+    return high * 1e-3
+
+
 @dataclass(frozen=True, eq=False)
 class StartLayout:
     """Start poses of a trial (world, m, wxyz): the object's frame and the palm's URDF frame."""
@@ -177,11 +222,8 @@ def start_layout(design: GripperDesign, obj: Any | None, *, object_xy_m: Sequenc
     gap_m = (design.palm_width_mm - design.link_thickness_mm) * 1e-3
     fits = (width_x if approach == "top" else width_y) <= gap_m - 2 * FINGER_GAP_MARGIN_M
     if approach == "top":
-        if not fits:
-            palm_z = top + finger_m + TABLE_CLEARANCE_M  # cannot straddle it: fingertips above its top
-        else:
-            palm_z = max(finger_m + TABLE_CLEARANCE_M, top + PALM_CLEARANCE_M)
-        return StartLayout(om, placed, obj_pos, obj_wxyz, np.array([x0, y0, palm_z]), orientation)
+        return StartLayout(om, placed, obj_pos, obj_wxyz, np.array([x0, y0, top_palm_height_m(design, width_x, top)]),
+                           orientation)
     # side: the palm face short of the object's near side (or, if it cannot straddle it, the
     # fingertips short of it)
     near_x = x0 - 0.5 * width_x
