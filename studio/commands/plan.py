@@ -21,8 +21,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--objects", default="all", metavar="all|NAME,...",
                    help="objects to plan on: 'all' (default) or comma-separated library names")
     p.add_argument("--per-object", type=int, default=None, metavar="N",
-                   help="grasps wanted per object (default: the paper's pool of 760 shared over the objects, "
-                   "rounded up: 43 each for the 18 library objects)")
+                   help="grasps wanted per object (default: the paper's pool of 760 shared over the library's "
+                   "objects, rounded up: 43 each for 18)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="planner seed (default 0)")
     p.add_argument("--mechanism", default=None, metavar="NAME", help="override the design's mechanism")
     p.add_argument("--lying", action="store_true",
@@ -60,10 +60,11 @@ def _plan(args: argparse.Namespace) -> int:
     if args.mechanism is not None:
         design = design.replace(mechanism=args.mechanism)
     names = _object_names(args.objects)
-    if args.per_object is None:
+    if args.per_object is None:  # the paper's pool shared over the library, whichever objects are planned
+        from objects.library import object_names
         from studio.grasp.pool import PAPER_POOL_SIZE
 
-        args.per_object = math.ceil(PAPER_POOL_SIZE / len(names))
+        args.per_object = math.ceil(PAPER_POOL_SIZE / len(object_names()))
     start = time.perf_counter()
     with _ProgressBar(len(names), enabled=sys.stderr.isatty() and not args.json) as progress:
         targets: list[Any] = list(names)
