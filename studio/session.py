@@ -28,12 +28,14 @@ from studio.design import (
     FIELD_SPECS,
     GripperDesign,
     design_from_mapping,
+    design_from_text,
     design_to_text,
     field_spec,
     load_design,
     write_atomic,
 )
 from studio.errors import DesignError, JobCancelledError, ObjectError, StudioError
+from studio.files import remove_stale_temporaries
 from studio.mechanism import FingerMechanism, MotorModel
 from studio.planar import PlanarClosing, close_against_outline
 
@@ -80,6 +82,7 @@ class DesignStore:
 
     def __init__(self, directory: str | os.PathLike[str] | None = None) -> None:
         self.directory = Path(directory).expanduser() if directory is not None else default_designs_dir()
+        remove_stale_temporaries(self.directory)  # what autosaves killed mid-write left behind
 
     def _path(self, name: str) -> Path:
         return self.directory / f"{name}.toml"
@@ -293,7 +296,20 @@ def trajectory_series(traj: Any) -> dict[str, tuple[list[str], np.ndarray]]:
         "Tendon force [N]": (["finger 0", "finger 1"], np.asarray(traj.tendon_force_n).reshape(T, 2)),
         "Contact force [N]": (links, np.asarray(traj.contact_force_n).reshape(T, 4)),
         "Hall sensors [deg]": (links, np.degrees(np.asarray(traj.sensor_q_rad).reshape(T, 4))),
-    }
+    } | _sensor_contact_series(traj, links)
+
+
+def _sensor_contact_series(traj: Any, links: list[str]) -> dict[str, tuple[list[str], np.ndarray]]:
+    """Per link, 1 while it touches: the simulator's truth and the grasp estimator's belief."""
+    from studio.detection import sensor_view, true_contacts
+
+    view = sensor_view(traj)
+    if view is None:
+        return {}
+    T = len(traj.t_s)
+    truth, belief = true_contacts(traj).reshape(T, 4), view[1].reshape(T, 4)
+    labels = [f"{n} {who}" for n in links for who in ("simulator", "sensors")]
+    return {"Contacts: simulator vs sensors": (labels, np.stack([truth, belief], axis=2).reshape(T, 8) * 1.0)}
 
 
 def format_outcome(traj: Any) -> str:
@@ -312,7 +328,8 @@ def format_outcome(traj: Any) -> str:
              if grasp else "")
     metrics = ", ".join(f"{k} {v:.3g}" for k, v in traj.metrics.items()
                         if isinstance(v, int | float) and k not in numbers)
-    return (f"{head}\n\n{traj.reason}{decided}{start}" + (f"\n\n<small>{metrics}</small>" if metrics else ""))
+    return (f"{head}\n\n{traj.reason}{decided}{start}" + (f"\n\n<small>{metrics}</small>" if metrics else "")
+            + _sensor_verdict(traj))
 
 
 #: The verdict's deciding numbers as the readout names them (studio.sim.outcome.Evidence).
@@ -320,6 +337,19 @@ _NUMBER_LABELS = {"squeeze_n_finger_0": "squeeze finger 0 [N]", "squeeze_n_finge
                   "approach_displacement_mm": "moved along the approach (+ away from the palm) [mm]",
                   "displacement_mm": "moved [mm]", "contact_lost_s": "contact lost at [s]",
                   "lifted_mm": "lifted [mm]", "slip_mm": "slip in the palm [mm]"}
+
+
+def _sensor_verdict(traj: Any) -> str:
+    """Markdown: what the gripper's own sensors (the grasp estimator) make of the trial."""
+    from studio.detection import sensor_view
+
+    view = sensor_view(traj)
+    if view is None:
+        return ""
+    v = view[0]
+    agree = {True: "agrees with the simulator", False: "**disagrees** with the simulator", None: "not scored"}
+    width = f", width {v['width_mm']:.0f} mm" if v["width_mm"] is not None else ""
+    return f"\n\nSensors say **{v['outcome']}** ({agree[v['agrees']]}{width}): {v['reason']}"
 
 
 @dataclass(frozen=True, eq=False)
@@ -564,18 +594,13 @@ class Session:
     def saved_names(self) -> list[str]:
         return self.store.names()
 
-    def load_design_text(self, text: str, fmt: str = "toml") -> Change:
-        """Load a design from file contents (TOML or JSON), e.g. an uploaded design file."""
-        import json
-        import tomllib
+    def load_design_text(self, text: str | bytes, fmt: str = "toml") -> Change:
+        """Load a design from file contents (TOML or JSON), e.g. an uploaded design file.
 
-        try:
-            data = json.loads(text) if fmt == "json" else tomllib.loads(text)
-        except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
-            raise DesignError(f"design file is not valid {fmt.upper()}: {exc}") from None
-        if not isinstance(data, dict):
-            raise DesignError("a design file must hold a table of fields")
-        return self.set_design(design_from_mapping(data, source="uploaded design"))
+        Raises:
+            DesignError: whatever the contents (bad syntax, nesting, size, values), as `load_design`.
+        """
+        return self.set_design(design_from_text(text, fmt, source="uploaded design"))
 
     # ------------------------------------------------------------ geometry and preview
 

@@ -7,8 +7,9 @@ import sys
 from typing import Any
 
 from objects.importer import UNITS_TO_MM
-from studio.cli import add_design_options, add_json_option, design_from_args, emit
+from studio.cli import add_design_options, add_json_option, design_from_args, emit, output_path, seed_value
 from studio.design import MECHANISMS
+from studio.files import prepare_output_file
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -33,10 +34,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--approach", choices=("top", "side"), default="top",
                    help="top: pointing down, elongated objects lying (default); side: upright object, "
                    "gripper horizontal next to it (close and lift)")
-    p.add_argument("--seed", type=int, default=0, help="placement jitter and sensor noise seed")
+    p.add_argument("--seed", type=seed_value, default=0, help="placement jitter and sensor noise seed")
     p.add_argument("--verify", action="store_true",
                    help="rerun at half the time step and twice the solver iterations; a changed outcome is 'marginal'")
-    p.add_argument("--out", metavar="FILE.npz", default=None,
+    p.add_argument("--out", type=output_path, metavar="FILE.npz", default=None,
                    help="save the trajectory here (with --grasp POOL:all: a directory, one grasp_K.npz each)")
     add_json_option(p)
     p.set_defaults(handler=_simulate)
@@ -54,22 +55,27 @@ def object_from_args(args: argparse.Namespace) -> Any:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from studio.sim.trial import run_trial
-
     if args.grasp:
         return _simulate_grasps(args)
-    design = design_from_args(args)
+    design = design_from_args(args)  # bad input is refused before pybullet loads
     obj = object_from_args(args)
+    if args.out:
+        prepare_output_file(args.out, "--out file")
+    from studio.sim.trial import run_trial
+
     show_bar = not args.json and sys.stderr.isatty()
     with _bar(f"{args.trial} {getattr(obj, 'name', 'object')}", show_bar) as update:
         traj = run_trial(design, obj, args.trial, mechanism=args.mechanism, seed=args.seed, progress=update,
                          approach=args.approach, verify=args.verify)
     data = traj.summary()
+    data["estimator"] = _estimator_verdict(traj)
     if args.out:
         data["file"] = str(traj.save(args.out))
     m = ", ".join(f"{k} {v:.3g}" for k, v in traj.metrics.items())
     human = (f"{data['trial']} {data['object']} ({data['mechanism']}, seed {data['seed']}): {traj.outcome}\n"
-             f"  {traj.reason}\n  {m}" + (f"\n  saved {data['file']}" if args.out else ""))
+             f"  {traj.reason}\n  {m}" + (f"\n  saved {data['file']}" if args.out else "")
+             + (f"\n  sensors say: {data['estimator']['outcome']} ({data['estimator']['reason']})"
+                if data["estimator"] else ""))
     emit(args, data, human)
     return 0
 
@@ -116,6 +122,15 @@ def _simulate_grasps(args: argparse.Namespace) -> int:
     human.append(f"{len(rows)} grasps of {path}: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
     emit(args, {"pool": path, "trial": args.trial, "counts": counts, "grasps": rows}, "\n".join(human))
     return 0
+
+
+def _estimator_verdict(traj: Any) -> dict[str, Any] | None:
+    """The grasp-state estimator's verdict from the trial's sensor readings (None for pick_place)."""
+    if traj.metadata.get("trial") not in ("close", "lift"):
+        return None
+    from studio.detection import verdict_beside_truth
+
+    return verdict_beside_truth(traj)
 
 
 class _NoBar:
