@@ -15,6 +15,7 @@ import trimesh
 from cad.bom import bill_of_materials, bom_csv, bom_markdown
 from cad.check import PART_COUNTS, check_parts, footprint, format_checks, stl_bytes
 from cad.export_set import ExportError, write_export_set
+from cad.mjcf import mjcf_package_files
 from cad.part import PART_NAMES, build_part, build_parts
 from cad.primitive import rot_z, translation
 from cad.urdf import urdf_package_files
@@ -23,14 +24,14 @@ from studio.errors import GeometryError
 from studio.files import write_atomic
 from studio.firmware import firmware_files
 
-FORMATS: tuple[str, ...] = ("stl", "3mf", "urdf", "zip")
+FORMATS: tuple[str, ...] = ("stl", "3mf", "urdf", "mjcf", "zip")
 PLATE_GAP_MM = 6.0
 
 
 @dataclass(frozen=True)
 class WrittenFile:
     path: Path
-    kind: str  # "stl", "3mf", "urdf", "urdf-mesh", "zip"
+    kind: str  # "stl", "3mf", "urdf", "urdf-mesh", "mjcf", "mjcf-mesh", "zip"
     size_bytes: int
     part: str | None = None
 
@@ -146,9 +147,15 @@ def export_urdf_files(design: GripperDesign, resolution: str = "draft") -> dict[
     return urdf_package_files(design, resolution)
 
 
+def export_mjcf_files(design: GripperDesign, resolution: str = "draft") -> dict[str, bytes]:
+    """The MJCF (MuJoCo) package as relative path -> bytes (gripper.xml, meshes/*.stl)."""
+    return mjcf_package_files(design, resolution)
+
+
 def export_zip_bytes(design: GripperDesign, resolution: str = "print") -> bytes:
-    """Everything in one zip: STLs, the 3MF plate, the URDF package, the BOM (CSV, Markdown),
-    the print checks, the design file (TOML) and the grasp estimator's firmware parameters."""
+    """Everything in one zip: STLs, the 3MF plate, the URDF and MJCF packages, the BOM (CSV,
+    Markdown), the print checks, the design file (TOML) and the grasp estimator's firmware
+    parameters."""
     buf = io.BytesIO()
     items = bill_of_materials(design)
     with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as z:
@@ -158,6 +165,8 @@ def export_zip_bytes(design: GripperDesign, resolution: str = "print") -> bytes:
             z.writestr(fname, data)
         for rel, data in export_urdf_files(design, resolution).items():
             z.writestr(f"urdf/{rel}", data)
+        for rel, data in export_mjcf_files(design, resolution).items():
+            z.writestr(f"mjcf/{rel}", data)
         z.writestr("bom.csv", bom_csv(items))
         z.writestr("bom.md", bom_markdown(items))
         z.writestr("print_checks.txt", format_checks(check_parts(design, resolution)) + "\n")
@@ -189,6 +198,10 @@ def export_all(design: GripperDesign, out_dir: str | Path, formats: Iterable[str
         for rel, data in export_urdf_files(design, resolution).items():
             kind = "urdf" if rel.endswith(".urdf") else "urdf-mesh"
             pending.append((f"urdf/{rel}", data, kind, None))
+    if "mjcf" in fmts:
+        for rel, data in export_mjcf_files(design, resolution).items():
+            kind = "mjcf" if rel.endswith(".xml") else "mjcf-mesh"
+            pending.append((f"mjcf/{rel}", data, kind, None))
     if "zip" in fmts:
         pending.append(("gripper_bundle.zip", export_zip_bytes(design, resolution), "zip", None))
     out = Path(out_dir)

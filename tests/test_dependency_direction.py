@@ -1,4 +1,4 @@
-"""The import graph holds DESIGN.md's dependency direction and keeps each heavy dependency in one place."""
+"""The import graph holds the direction of docs/architecture.md and keeps each heavy dependency in one place."""
 
 from __future__ import annotations
 
@@ -35,13 +35,14 @@ HEAVY = {
     "pybullet": ("studio/sim/",),
     "pybullet_data": ("studio/sim/",),
     "pybullet_utils": ("studio/sim/",),
+    "mujoco": ("studio/sim/mujoco_",),
     "manifold3d": ("cad/",),
     "dask": ("studio/engine.py",),
     "distributed": ("studio/engine.py",),
 }
 
-PURE = ("cad/", "objects/", "studio/mechanism.py", "studio/grasp/", "studio/design.py", "studio/planar.py",
-        "studio/sensors.py", "studio/sensing.py", "studio/firmware.py")
+PURE = ("cad/", "objects/", "studio/mechanism.py", "studio/mechanisms/", "studio/finger.py", "studio/grasp/",
+        "studio/design.py", "studio/planar.py", "studio/sensors.py", "studio/sensing.py", "studio/firmware.py")
 FORBIDDEN_FOR_PURE = ("studio.sim", "studio.server", "studio.cli", "studio.commands", "studio.session")
 
 

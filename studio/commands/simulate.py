@@ -8,8 +8,10 @@ from typing import Any
 
 from objects.importer import UNITS_TO_MM
 from studio.cli import add_design_options, add_json_option, design_from_args, emit, output_path, seed_value
+from studio.commands.progress import progress_bar
 from studio.design import MECHANISMS
 from studio.files import prepare_output_file
+from studio.sim.trajectory import ENGINES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -34,6 +36,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--approach", choices=("top", "side"), default="top",
                    help="top: pointing down, elongated objects lying (default); side: upright object, "
                    "gripper horizontal next to it (close and lift)")
+    p.add_argument("--engine", choices=ENGINES, default="pybullet",
+                   help="physics engine: pybullet (default) or mujoco (close and lift; see docs/mujoco.md)")
     p.add_argument("--seed", type=seed_value, default=0, help="placement jitter and sensor noise seed")
     p.add_argument("--verify", action="store_true",
                    help="rerun at half the time step and twice the solver iterations; a changed outcome is 'marginal'")
@@ -64,15 +68,19 @@ def _simulate(args: argparse.Namespace) -> int:
     from studio.sim.trial import run_trial
 
     show_bar = not args.json and sys.stderr.isatty()
-    with _bar(f"{args.trial} {getattr(obj, 'name', 'object')}", show_bar) as update:
-        traj = run_trial(design, obj, args.trial, mechanism=args.mechanism, seed=args.seed, progress=update,
-                         approach=args.approach, verify=args.verify)
+    label = f"{args.trial} {getattr(obj, 'name', 'object')}"
+    with progress_bar(label, show_bar, transient=True, counts=False) as update:
+        traj = run_trial(design, obj, args.trial, mechanism=args.mechanism, seed=args.seed,
+                         progress=(lambda fraction: update(fraction, 1.0)) if show_bar else None,
+                         approach=args.approach, verify=args.verify, engine=args.engine)
     data = traj.summary()
     data["estimator"] = _estimator_verdict(traj)
     if args.out:
         data["file"] = str(traj.save(args.out))
     m = ", ".join(f"{k} {v:.3g}" for k, v in traj.metrics.items())
-    human = (f"{data['trial']} {data['object']} ({data['mechanism']}, seed {data['seed']}): {traj.outcome}\n"
+    data["engine"] = args.engine
+    human = (f"{data['trial']} {data['object']} ({data['mechanism']}, {args.engine}, seed {data['seed']}): "
+             f"{traj.outcome}\n"
              f"  {traj.reason}\n  {m}" + (f"\n  saved {data['file']}" if args.out else "")
              + (f"\n  sensors say: {data['estimator']['outcome']} ({data['estimator']['reason']})"
                 if data["estimator"] else ""))
@@ -133,27 +141,3 @@ def _estimator_verdict(traj: Any) -> dict[str, Any] | None:
     return verdict_beside_truth(traj)
 
 
-class _NoBar:
-    def __enter__(self) -> Any:
-        return None
-
-    def __exit__(self, *exc: object) -> None:
-        return None
-
-
-def _bar(label: str, enabled: bool) -> Any:
-    if not enabled:
-        return _NoBar()
-    from contextlib import contextmanager
-
-    from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-    @contextmanager
-    def bar() -> Any:
-        with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                      TimeElapsedColumn(), console=Console(file=sys.stderr), transient=True) as prog:
-            task = prog.add_task(label, total=1.0)
-            yield lambda frac: prog.update(task, completed=frac)
-
-    return bar()

@@ -28,6 +28,7 @@ from studio.design import GripperDesign, write_atomic
 from studio.errors import GraspError
 from studio.grasp.planner import Grasp, object_name, plan_grasps
 from studio.grasp.quality import pool_quality
+from studio.mechanisms import mechanism_name
 
 #: Contact slots per grasp: proximal and distal on each finger.
 MAX_CONTACTS = 4
@@ -217,6 +218,7 @@ def build_pool(design: GripperDesign, objects: Sequence[Any], per_object: int = 
         progress: called as `progress(done, total)` after each object; may raise to cancel.
         mechanism: override the design's mechanism.
     """
+    mechanism = mechanism_name(design, mechanism)
     targets = [_resolve(o) for o in objects]
     seen = [object_name(t) for t in targets]
     repeated = sorted({n for n in seen if seen.count(n) > 1})

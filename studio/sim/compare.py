@@ -20,9 +20,10 @@ from studio.design import MECHANISMS, GripperDesign, write_atomic
 from studio.errors import SimulationError, StudioError
 from studio.sim.outcome import OUTCOME_CLASSES
 
-COLUMNS = ("object", "mass_g", "mechanism", "trial", "approach", "seed", "outcome", "reason", "first_contact",
-           "squeeze_n_finger_0", "squeeze_n_finger_1", "approach_displacement_mm", "displacement_mm",
-           "contact_lost_s", "slip_mm", "lifted_mm", "verify_outcomes", "limit_violation_rad", "sim_s", "error")
+COLUMNS = ("object", "mass_g", "mechanism", "engine", "trial", "approach", "seed", "outcome", "reason",
+           "first_contact", "squeeze_n_finger_0", "squeeze_n_finger_1", "approach_displacement_mm",
+           "displacement_mm", "contact_lost_s", "slip_mm", "lifted_mm", "verify_outcomes", "limit_violation_rad",
+           "sim_s", "error")
 #: Table columns in this order: the taxonomy, then marginal (--verify), pick-and-place end states, errors.
 COUNT_ORDER = (*OUTCOME_CLASSES, "marginal", "placed", "not_placed", "error")
 
@@ -37,6 +38,8 @@ class Cell:
     trial: str
     seed: int
     approach: str = "top"
+    engine: str = "pybullet"
+    time_step_s: float | None = None  # None: the engine's recipe
     verify: bool = False
 
 
@@ -49,13 +52,14 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     design = design_from_mapping(cell.design)
     obj = get_object(cell.object_name)
     row: dict[str, Any] = {"object": cell.object_name, "mass_g": obj.mass_g, "mechanism": cell.mechanism,
-                           "trial": cell.trial, "approach": cell.approach, "seed": cell.seed}
+                           "engine": cell.engine, "trial": cell.trial, "approach": cell.approach, "seed": cell.seed}
     try:
         traj = run_trial(design, obj, cell.trial, mechanism=cell.mechanism, seed=cell.seed, approach=cell.approach,
-                         verify=cell.verify)
+                         engine=cell.engine, time_step_s=cell.time_step_s, verify=cell.verify)
     except SimulationError as exc:
         row.update(outcome="error", reason="", error=str(exc))
         return row
+    m = traj.metrics
     first = [(float(traj.first_contact_t_s[i, j]), f"f{i}_{('prox', 'dist')[j]}")
              for i in range(2) for j in range(2) if math.isfinite(traj.first_contact_t_s[i, j])]
     numbers = (traj.metadata.get("verdict") or {}).get("numbers", {})
@@ -68,7 +72,9 @@ def run_cell(cell: Cell) -> dict[str, Any]:
                      "contact_lost_s", "slip_mm", "lifted_mm")},
         verify_outcomes=" / ".join(verify.get("outcomes", [])),
         limit_violation_rad=round(float(traj.metadata["max_joint_limit_violation_rad"]), 3),
-        sim_s=round(float(traj.t_s[-1]), 2), error="")
+        squeeze_n=round(m.get("squeeze_n_finger_0", 0.0) + m.get("squeeze_n_finger_1", 0.0), 2),
+        sim_s=round(float(traj.t_s[-1]), 2), error="", time_step_s=float(traj.metadata["time_step_s"]),
+        squeeze_n_fingers=(m.get("squeeze_n_finger_0", 0.0), m.get("squeeze_n_finger_1", 0.0)))
     return row
 
 
@@ -164,7 +170,7 @@ class Comparison:
 def compare(design: GripperDesign, objects: Sequence[str], mechanisms: Sequence[str] = MECHANISMS, *,
             trial: str = "lift", seeds: Sequence[int] = (0,), workers: int | None = None,
             progress: Callable[[int, int], None] | None = None, approach: str = "top",
-            verify: bool = False) -> Comparison:
+            verify: bool = False, engine: str = "pybullet") -> Comparison:
     """Run every mechanism on every object and collect the table.
 
     Args:
@@ -177,6 +183,7 @@ def compare(design: GripperDesign, objects: Sequence[str], mechanisms: Sequence[
         approach: "top" or "side" (see `run_trial`).
         verify: rerun every cell at half the time step and twice the solver iterations; cells whose
             outcome changes are `marginal` (`studio.sim.verify`).
+        engine: "pybullet" or "mujoco" (`studio.sim.crosscheck` runs both).
         progress: `progress(done, total)` after each cell.
     """
     from studio.engine import make_runner
@@ -184,8 +191,8 @@ def compare(design: GripperDesign, objects: Sequence[str], mechanisms: Sequence[
     bad = [m for m in mechanisms if m not in MECHANISMS]
     if bad:
         raise StudioError(f"mechanism {bad[0]!r} is unknown; choose from: {', '.join(MECHANISMS)}")
-    cells = [Cell(design.to_dict(), o, m, trial, sd, approach, verify) for o in objects for m in mechanisms
-             for sd in seeds]
+    cells = [Cell(design.to_dict(), o, m, trial, sd, approach, engine, verify=verify)
+             for o in objects for m in mechanisms for sd in seeds]
     with make_runner(workers=workers) as runner:
         rows = runner.map(run_cell, cells, progress=progress)
     return Comparison(list(rows), list(objects), list(mechanisms), trial, approach, verify)

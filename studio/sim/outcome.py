@@ -36,6 +36,8 @@ from typing import Any
 OUTCOME_CLASSES: tuple[str, ...] = ("diverged", "missed", "ejected", "dropped", "pulled_in", "held", "caged")
 #: A finger presses on the object above this squeeze (summed normal force on its links).
 PRESS_FORCE_N = 0.05
+#: A link is "in contact" above this summed normal force (the pressing threshold, by its engines' name).
+CONTACT_FORCE_N = PRESS_FORCE_N
 #: Contact lost and moved further than this (not toward the palm): ejected.
 EJECT_DISPLACEMENT_MM = 10.0
 #: Moved further than this toward the palm and kept: pulled_in.
@@ -90,6 +92,13 @@ class Verdict:
 
     def to_dict(self) -> dict[str, Any]:
         return {"outcome": self.outcome, "reason": self.reason, "numbers": dict(self.numbers)}
+
+
+def fingers_pressing(contact_force_n: Any) -> tuple[bool, bool]:
+    """Whether each finger presses on the object, from the (2, 2) normal force per finger link."""
+    f0 = float(sum(contact_force_n[0]))
+    f1 = float(sum(contact_force_n[1]))
+    return f0 > PRESS_FORCE_N, f1 > PRESS_FORCE_N
 
 
 def _num(x: float | None) -> float | None:

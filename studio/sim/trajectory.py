@@ -18,8 +18,11 @@ import numpy as np
 
 from studio.design import write_atomic
 from studio.errors import SimulationError
+from studio.jsonable import json_default
 from studio.sim.outcome import OUTCOME_CLASSES
 
+#: Physics engines that produce trajectories (pybullet is the default; see studio.sim.trial).
+ENGINES: tuple[str, ...] = ("pybullet", "mujoco")
 #: Outcomes a trial can report: the taxonomy (`studio.sim.outcome`), pick-and-place's end states, and
 #: `marginal` (a verdict that changed with the time step, `studio.sim.verify`).
 OUTCOMES = (*OUTCOME_CLASSES, "placed", "not_placed", "marginal")
@@ -126,7 +129,7 @@ class Trajectory:
                   "reason": self.reason, "metrics": self.metrics, "metadata": self.metadata}
         arrays = {name: getattr(self, name) for name in _ARRAY_FIELDS}
         buf = io.BytesIO()
-        np.savez_compressed(buf, header=np.array(json.dumps(header, default=_json_default)), **arrays)
+        np.savez_compressed(buf, header=np.array(json.dumps(header, default=json_default)), **arrays)
         return write_atomic(path, buf.getvalue())
 
     @classmethod
@@ -155,13 +158,3 @@ class Trajectory:
             elif a != b:
                 return False
         return True
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, tuple | set):
-        return list(obj)
-    return str(obj)

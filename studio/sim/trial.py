@@ -28,8 +28,10 @@ from studio.sim.layout import MAX_HULL_VERTICES, ObjectModel, start_layout
 from studio.sim.layout import PALM_CLEARANCE_M as PALM_CLEARANCE_M
 from studio.sim.layout import TABLE_CLEARANCE_M as TABLE_CLEARANCE_M
 from studio.sim.layout import placed_object as placed_object
+from studio.sim.outcome import CONTACT_FORCE_N as CONTACT_FORCE_N
 from studio.sim.outcome import EJECT_DISPLACEMENT_MM as EJECT_DISPLACEMENT_MM
-from studio.sim.outcome import PRESS_FORCE_N, Evidence, Verdict, classify
+from studio.sim.outcome import Evidence, Verdict, classify, fingers_pressing
+from studio.sim.trajectory import ENGINES as ENGINES
 from studio.sim.trajectory import Trajectory
 
 TRIALS = ("close", "lift", "pick_place")
@@ -38,8 +40,6 @@ TRIALS = ("close", "lift", "pick_place")
 RECORD_PERIOD_S = 0.01
 #: The object settles on the table this long before the motor starts.
 SETTLE_S = 0.2
-#: A link is "in contact" above this summed normal force (the classifier's pressing threshold).
-CONTACT_FORCE_N = PRESS_FORCE_N
 #: Closing has stalled when both spools turn slower than this fraction of no-load speed while
 #: the tendon force is at least STALL_FORCE_RATIO of the maximum, for STALL_HOLD_S.
 STALL_SPEED_RATIO = 0.01
@@ -409,29 +409,19 @@ class Scene:
     def stalled(self) -> bool:
         """Both tendons at the force limit and both spools turned less than STALL_SPEED_RATIO of
         no-load speed on average over the last STALL_HOLD_S (contacts may keep them trembling)."""
-        hist = self._spool_history
-        hist.append((self.t, tuple(d.state.angle_rad for d in self.drives)))
-        while len(hist) > 1 and hist[1][0] <= self.t - STALL_HOLD_S:
-            hist.pop(0)
-        t_old, angles_old = hist[0]
-        if self.t - t_old < STALL_HOLD_S - 1e-9:
-            return False
-        return all(abs(d.state.angle_rad - a0) < STALL_SPEED_RATIO * d.no_load_speed_rad_s * (self.t - t_old)
-                   and d.tendon_force_n >= STALL_FORCE_RATIO * d.max_force_n
-                   for d, a0 in zip(self.drives, angles_old, strict=True))
+        d = self.drives[0]
+        return spools_stalled(self._spool_history, self.t, [d.state.angle_rad for d in self.drives],
+                              [d.tendon_force_n for d in self.drives], d.no_load_speed_rad_s, d.max_force_n)
 
     def fingers_in_contact(self) -> tuple[bool, bool]:
-        force, _, _ = self.contact_forces()
-        return bool(force[0].sum() > CONTACT_FORCE_N), bool(force[1].sum() > CONTACT_FORCE_N)
+        return fingers_pressing(self.contact_forces()[0])
 
     def set_motor(self, command: float) -> None:
         for d in self.drives:
             d.command = float(command)
 
     def max_close_time_s(self) -> float:
-        d = self.drives[0]
-        travel = d.mech.full_closing_travel_mm()
-        return 1.5 * travel / (d.no_load_speed_rad_s * d.motor.spool_radius_mm) + 1.0
+        return close_time_limit_s(self.drives[0].mech, self.drives[0].motor)
 
     # ---------------------------------------------------------------- result
 
@@ -457,7 +447,7 @@ class Scene:
             "object_hull_deviation_mm": (self.object_model.hull_deviation_m * 1e3) if self.object_model else 0.0,
             "max_joint_limit_violation_rad": self.max_limit_violation_rad,
             "pose_frame": "URDF link frame (object: mesh frame, origin at the resting base centre)",
-            "max_tendon_force_n": self.drives[0].max_force_n, "approach": self.approach,
+            "engine": "pybullet", "max_tendon_force_n": self.drives[0].max_force_n, "approach": self.approach,
             "palm_start_m": [float(v) for v in self.mount_pos],
         }
         if self.verdict is not None:
@@ -471,6 +461,30 @@ class Scene:
             palm_contact_force_n=np.array(r.palm_force), sensor_q_rad=sensor_rec,
             first_contact_t_s=self.first_t.copy(), first_contact_m=self.first_p.copy(),
             outcome=outcome, reason=reason, metrics={k: float(v) for k, v in metrics.items()}, metadata=meta)
+
+
+# ---------------------------------------------------------------- engine-neutral rules of the sequence
+
+
+def spools_stalled(history: list[tuple[float, tuple[float, ...]]], t_s: float, angles_rad: Sequence[float] | np.ndarray,
+                   forces_n: Sequence[float] | np.ndarray, no_load_speed_rad_s: float, max_force_n: float) -> bool:
+    """Closing has ended: every spool turned less than STALL_SPEED_RATIO of no-load speed on average
+    over the last STALL_HOLD_S while its tendon pulls at least STALL_FORCE_RATIO of the maximum.
+    `history` is the caller's (t, angles) list, appended to and trimmed here."""
+    history.append((t_s, tuple(angles_rad)))
+    while len(history) > 1 and history[1][0] <= t_s - STALL_HOLD_S:
+        history.pop(0)
+    t_old, angles_old = history[0]
+    if t_s - t_old < STALL_HOLD_S - 1e-9:
+        return False
+    return all(abs(a - a0) < STALL_SPEED_RATIO * no_load_speed_rad_s * (t_s - t_old)
+               and f >= STALL_FORCE_RATIO * max_force_n
+               for a, a0, f in zip(angles_rad, angles_old, forces_n, strict=True))
+
+
+def close_time_limit_s(mech: Any, motor: Any) -> float:
+    """The longest a closing may take: 1.5 × the free closing at no-load speed, plus 1 s."""
+    return 1.5 * mech.full_closing_travel_mm() / motor.no_load_tendon_speed_mm_s + 1.0
 
 
 # ---------------------------------------------------------------- trials
@@ -539,6 +553,24 @@ def _smooth(x: float) -> float:
     return 0.5 - 0.5 * math.cos(math.pi * x)
 
 
+def lift_mount_offset_m(tau_s: float) -> tuple[float, float, float]:
+    """Offset (x, y, z) [m] of the mount from its closing pose, `tau_s` after the lift began: a smooth
+    rise of LIFT_HEIGHT_M over LIFT_S, then a figure-eight shake of SHAKE_AMPLITUDE_M at SHAKE_HZ."""
+    z = LIFT_HEIGHT_M * _smooth(tau_s / LIFT_S)
+    x = y = 0.0
+    if LIFT_S < tau_s <= LIFT_S + SHAKE_S:
+        ph = 2 * math.pi * SHAKE_HZ * (tau_s - LIFT_S)
+        env = math.sin(math.pi * (tau_s - LIFT_S) / SHAKE_S)  # ramps in and out
+        x = SHAKE_AMPLITUDE_M * env * math.sin(ph)
+        y = SHAKE_AMPLITUDE_M * env * math.sin(2 * ph)
+    return x, y, z
+
+
+def lift_dropped(object_z_m: float, z0_m: float, tau_s: float, in_contact: tuple[bool, bool]) -> bool:
+    """The object is falling out: no finger presses and it lags well below the rising mount."""
+    return not any(in_contact) and object_z_m < z0_m + 0.5 * LIFT_HEIGHT_M * _smooth(tau_s / LIFT_S) - 0.01
+
+
 def _lift(scene: Scene, progress: ProgressFn | None, cancel: CancelFn | None) -> tuple[str, str, dict[str, float]]:
     """Lift the closed gripper, shake it, hold; classify again with the lift, the slip in the palm frame and the
     squeeze at the end."""
@@ -549,21 +581,13 @@ def _lift(scene: Scene, progress: ProgressFn | None, cancel: CancelFn | None) ->
     total = LIFT_S + SHAKE_S + HOLD_S
 
     def mount(s: Scene) -> None:
-        tau = s.t - t0
-        z = LIFT_HEIGHT_M * _smooth(tau / LIFT_S)
-        x = y = 0.0
-        if LIFT_S < tau <= LIFT_S + SHAKE_S:
-            ph = 2 * math.pi * SHAKE_HZ * (tau - LIFT_S)
-            env = math.sin(math.pi * (tau - LIFT_S) / SHAKE_S)  # ramps in and out
-            x = SHAKE_AMPLITUDE_M * env * math.sin(ph)
-            y = SHAKE_AMPLITUDE_M * env * math.sin(2 * ph)
+        x, y, z = lift_mount_offset_m(s.t - t0)
         s.world.move_anchor(s.mount, (base[0] + x, base[1] + y, base[2] + z), s.mount_wxyz, MOUNT_MAX_FORCE_N)
 
     scene.on_step = mount
 
     def stop(s: Scene) -> bool:
-        if not any(s.fingers_in_contact()) and s.object_pose()[0][2] < z0 + 0.5 * LIFT_HEIGHT_M * _smooth(
-                (s.t - t0) / LIFT_S) - 0.01:
+        if lift_dropped(float(s.object_pose()[0][2]), z0, s.t - t0, s.fingers_in_contact()):
             return s.t - t0 > LIFT_S  # let it fall a little for the replay, then stop
         return False
 
@@ -585,7 +609,7 @@ def _lift(scene: Scene, progress: ProgressFn | None, cancel: CancelFn | None) ->
 def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanism: str | None = None,
               seed: int = 0, progress: ProgressFn | None = None, cancel: CancelFn | None = None,
               approach: str = "top", solver_iterations: int | None = None, time_step_s: float | None = None,
-              verify: bool = False, start: Any | None = None) -> Trajectory:
+              verify: bool = False, start: Any | None = None, engine: str = "pybullet") -> Trajectory:
     """Simulate one trial of a design on an object and return its recorded Trajectory.
 
     Args:
@@ -611,6 +635,8 @@ def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanis
 
     The outcome is decided by `studio.sim.outcome.classify`; a physics that diverges during
     close or lift gives the outcome `diverged` (with the engine's reason) rather than an error.
+        engine: "pybullet" (default) or "mujoco" (`studio.sim.mujoco_trial`: close and lift; the
+            same Trajectory, outcome rules and replay). `time_step_s` then overrides MuJoCo's step.
 
     Raises:
         SimulationError: the scene could not be built (or pick_place diverged).
@@ -618,6 +644,12 @@ def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanis
     """
     if trial not in TRIALS:
         raise SimulationError(f"trial {trial!r} is unknown; choose one of: {', '.join(TRIALS)}")
+    if engine not in ENGINES:
+        raise SimulationError(f"engine {engine!r} is unknown; choose one of: {', '.join(ENGINES)}")
+    if engine == "mujoco":
+        return _run_mujoco(design, obj, trial, mechanism=mechanism, seed=seed, progress=progress, cancel=cancel,
+                           approach=approach, time_step_s=time_step_s, solver_iterations=solver_iterations,
+                           verify=verify, start=start)
     its = pbw.SOLVER_ITERATIONS if solver_iterations is None else int(solver_iterations)
     if its < 1:
         raise SimulationError(f"solver_iterations={its} must be at least 1")
@@ -651,6 +683,36 @@ def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanis
 
         return verified(once, dt, its)
     return once(dt, its)
+
+
+def _run_mujoco(design: GripperDesign, obj: Any, trial: str, *, mechanism: str | None, seed: int,
+                progress: ProgressFn | None, cancel: CancelFn | None, approach: str, time_step_s: float | None,
+                solver_iterations: int | None, verify: bool, start: Any | None) -> Trajectory:
+    """`run_trial` in MuJoCo (`studio.sim.mujoco_trial`), with `verify` on its own step and iterations."""
+    import dataclasses
+
+    from cad.mjcf import DEFAULT_RECIPE
+    from studio.sim.mujoco_trial import run_mujoco_trial
+
+    if start is not None:
+        raise SimulationError("a planned grasp (--grasp) starts in pybullet only; the MuJoCo trial takes "
+                              "the top and side presets")
+    base = DEFAULT_RECIPE if solver_iterations is None else dataclasses.replace(
+        DEFAULT_RECIPE, iterations=int(solver_iterations))
+    if base.iterations < 1:
+        raise SimulationError(f"solver_iterations={base.iterations} must be at least 1")
+
+    def once(step_s: float, iterations: int) -> Trajectory:
+        return run_mujoco_trial(design, obj, trial, mechanism=mechanism, seed=seed, progress=progress, cancel=cancel,
+                                approach=approach, recipe=dataclasses.replace(base, iterations=iterations),
+                                time_step_s=step_s)
+
+    dt = base.timestep_s if time_step_s is None else float(time_step_s)
+    if verify:
+        from studio.sim.verify import verified
+
+        return verified(once, dt, base.iterations)
+    return once(dt, base.iterations)
 
 
 #: Closing outcomes after which a lift (or a pick) goes on.

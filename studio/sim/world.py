@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import math
 import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -19,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from cad.urdf import cached_urdf_package
 from studio.design import GripperDesign
@@ -31,7 +31,7 @@ with quiet_c_output():  # pybullet prints a build-time banner (on stderr) on imp
     from pybullet_utils.bullet_client import BulletClient
 
 #: Physics rate. The default tendon force is tens of N (40 N driver limit, 150 N motor stall):
-#: at 240 Hz such forces push joints through their stops and fling objects (notes §1.3, §7);
+#: at 240 Hz such forces push joints through their stops and fling objects (docs/physics.md, the simulation recipe);
 #: at 1 kHz the stiff tendon (50 N/mm, ~0.8 N·m/rad at the proximal joint) keeps ω·dt ≈ 0.25.
 TIME_STEP_S = 1.0 / 1000.0
 SOLVER_ITERATIONS = 50
@@ -104,7 +104,7 @@ class World:
         c.setPhysicsEngineParameter(fixedTimeStep=self.time_step_s, numSolverIterations=self.solver_iterations,
                                     deterministicOverlappingPairs=1)
         c.setGravity(0, 0, -GRAVITY_M_S2)
-        # A true plane: notes §7 measured a lying cylinder rolling by itself on plane.urdf (a box).
+        # A true plane: a lying cylinder rolled by itself on plane.urdf (a box); docs/physics.md.
         plane = c.createCollisionShape(pb.GEOM_PLANE)
         self.table_id = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=plane)
         c.changeDynamics(self.table_id, -1, lateralFriction=NEUTRAL_FRICTION, spinningFriction=SPINNING_FRICTION,
@@ -164,7 +164,7 @@ class World:
         evals, evecs = np.linalg.eigh(0.5 * (inertia + inertia.T))
         if np.linalg.det(evecs) < 0:
             evecs[:, 2] *= -1
-        principal_xyzw = _matrix_to_xyzw(evecs)
+        principal_xyzw = [float(v) for v in Rotation.from_matrix(evecs).as_quat(canonical=True)]
         if not np.all(np.isfinite(evals)) or evals.min() <= 0 or mass_kg <= 0:
             raise SimulationError(f"the object's mass {mass_kg} kg or inertia {evals} kg m² is not positive")
         body = c.createMultiBody(baseMass=float(mass_kg), baseCollisionShapeIndex=col,
@@ -246,7 +246,7 @@ class World:
         return joints, links, limits
 
     def disable_motors(self, body: int, joints: Sequence[int]) -> None:
-        """Switch off pybullet's default velocity motors so that torque control acts (notes §1.1)."""
+        """Switch off pybullet's default velocity motors so that torque control acts (docs/physics.md)."""
         self.client.setJointMotorControlArray(body, list(joints), pb.VELOCITY_CONTROL,
                                               forces=[0.0] * len(joints))
 
@@ -320,25 +320,3 @@ def _hull_faces(points: np.ndarray) -> np.ndarray:
         return np.asarray(ConvexHull(points).simplices)
     except Exception as exc:  # qhull: flat or degenerate piece
         raise SimulationError(f"an object collision piece is degenerate (flat or too few points): {exc}") from None
-
-
-def _matrix_to_xyzw(m: np.ndarray) -> tuple[float, float, float, float]:
-    """Rotation matrix (columns = body axes) to an xyzw quaternion."""
-    t = float(np.trace(m))
-    if t > 0:
-        s = math.sqrt(t + 1.0) * 2
-        w, x = 0.25 * s, (m[2, 1] - m[1, 2]) / s
-        y, z = (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2
-        w, x = (m[2, 1] - m[1, 2]) / s, 0.25 * s
-        y, z = (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s
-    elif m[1, 1] > m[2, 2]:
-        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2
-        w, x = (m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s
-        y, z = 0.25 * s, (m[1, 2] + m[2, 1]) / s
-    else:
-        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
-        w, x = (m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s
-        y, z = (m[1, 2] + m[2, 1]) / s, 0.25 * s
-    return (float(x), float(y), float(z), float(w))

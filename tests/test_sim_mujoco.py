@@ -1,0 +1,128 @@
+"""MuJoCo as the second engine: the same Trajectory, the same verdict rules, the same replay."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from objects.library import get_object
+from studio.cli import main
+from studio.design import GripperDesign
+from studio.errors import SimulationError, StudioError
+from studio.session import Session
+from studio.sim.crosscheck import cross_check
+from studio.sim.outcome import PRESS_FORCE_N, Evidence, classify
+from studio.sim.trajectory import Trajectory
+from studio.sim.trial import run_trial
+
+DESIGN = GripperDesign()
+ARRAYS = ("t_s", "positions_m", "wxyz", "q_rad", "tendon_force_n", "carriage_mm", "motor_speed_rad_s",
+          "motor_current_a", "contact_force_n", "contact_point_m", "palm_contact_force_n", "sensor_q_rad",
+          "first_contact_t_s", "first_contact_m")
+
+
+@pytest.fixture(scope="module")
+def both():
+    ball = get_object("tennis_ball")
+    return {e: run_trial(DESIGN, ball, "close", engine=e) for e in ("pybullet", "mujoco")}
+
+
+def test_both_engines_give_the_same_trajectory_format(both):
+    pb, mj = both["pybullet"], both["mujoco"]
+    assert pb.body_names == mj.body_names
+    for name in ARRAYS:
+        a, b = getattr(pb, name), getattr(mj, name)
+        assert a.shape[1:] == b.shape[1:], name
+        assert a.dtype == b.dtype, name
+    assert set(pb.summary()) == set(mj.summary())
+    assert set(pb.metrics) <= set(mj.metrics)
+    assert (pb.metadata["engine"], mj.metadata["engine"]) == ("pybullet", "mujoco")
+
+
+def test_a_mujoco_trajectory_round_trips_through_npz_and_poses_unit_quaternions(both, tmp_path):
+    mj = both["mujoco"]
+    again = Trajectory.load(mj.save(tmp_path / "mj.npz"))
+    assert again.same_as(mj)
+    assert np.allclose(np.linalg.norm(mj.wxyz, axis=-1), 1.0)
+    # the object rests on the table and the fingers close on it: the engines see the same scene. With the
+    # splayed open stops the ball is drawn toward the palm as it is gripped, which the taxonomy calls
+    # pulled_in (it ranks before held); both fingers press on it at the end in both engines
+    assert mj.outcome == both["pybullet"].outcome == "pulled_in"
+    for traj in (mj, both["pybullet"]):
+        assert min(traj.metrics["squeeze_n_finger_0"], traj.metrics["squeeze_n_finger_1"]) > PRESS_FORCE_N
+
+
+def test_mujoco_closes_the_fingers_and_winds_the_tendon_to_the_driver_limit(both):
+    mj = both["mujoco"]
+    assert mj.q_rad[-1, :, 1].min() > 0.1  # the distals wrap the ball (the proximals may be pushed back)
+    q_open = np.array(DESIGN.open_stops_rad)
+    assert (mj.q_rad >= q_open - 0.02).all() and mj.metadata["max_joint_limit_violation_rad"] < 0.02
+    assert mj.tendon_force_n[-1] == pytest.approx([DESIGN.tendon_force_limit_n] * 2, rel=0.05)
+    assert (mj.carriage_mm[-1] > 0).all()
+    assert np.isfinite(mj.first_contact_t_s).any()
+
+
+def test_the_session_replays_a_mujoco_trial_like_a_pybullet_one():
+    s = Session()
+    s.engine = "mujoco"
+    s.select_object("tennis_ball")
+    traj = s.simulate("close")
+    assert traj.metadata["engine"] == "mujoco"
+    assert s.replay is not None
+    with pytest.raises(StudioError, match="engine 'bullet' is unknown"):
+        s.engine = "bullet"
+
+
+def test_engine_and_trial_are_checked():
+    ball = get_object("tennis_ball")
+    with pytest.raises(SimulationError, match="engine 'ode' is unknown"):
+        run_trial(DESIGN, ball, "close", engine="ode")
+    with pytest.raises(SimulationError, match="pick_place"):
+        run_trial(DESIGN, ball, "pick_place", engine="mujoco")
+
+
+def test_one_classifier_decides_from_engine_neutral_evidence():
+    def ev(squeeze, moved_mm, *, touched=True, lost=None, **lift):
+        return Evidence(touched=touched, squeeze_n=squeeze, approach_displacement_mm=moved_mm,
+                        displacement_mm=abs(moved_mm), contact_lost_s=lost, **lift)
+
+    assert classify(ev((2.0, 1.5), 1.0)).outcome == "held"
+    assert classify(ev((0.0, 0.0), 25.0, lost=0.4)).outcome == "ejected"
+    assert classify(ev((2.0, 0.0), 2.0)).outcome == "caged"
+    assert classify(ev((0.0, 0.0), 0.0, touched=False)).outcome == "missed"
+    assert classify(ev((2.0, 1.5), 1.0, lifted_mm=99.0, lift_height_mm=100.0, slip_mm=0.5)).outcome == "held"
+    dropped = classify(ev((0.0, 0.0), 1.0, lost=0.4, lifted_mm=3.0, lift_height_mm=100.0, slip_mm=40.0))
+    assert dropped.outcome == "dropped" and "contact lost at 0.40 s" in dropped.reason
+
+
+def test_the_mujoco_trial_reports_the_classifiers_verdict_and_numbers(both):
+    traj = both["mujoco"]
+    verdict = traj.metadata["verdict"]
+    assert verdict["outcome"] == traj.outcome and verdict["reason"] == traj.reason
+    assert verdict["numbers"]["squeeze_n_finger_0"] == pytest.approx(traj.metrics["squeeze_n_finger_0"], abs=1e-3)
+
+
+def test_simulate_command_runs_in_mujoco(capsys):
+    assert main(["simulate", "--engine", "mujoco", "--object", "tennis_ball", "--trial", "close", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["engine"] == "mujoco" and data["outcome"] == "pulled_in"  # kept, pressed, drawn to the palm
+
+
+def test_cross_check_pairs_every_trial_of_both_engines():
+    result = cross_check(DESIGN, ["tennis_ball"], ["movable_pulley"], trial="close", workers=0)
+    assert sorted(r["engine"] for r in result.rows) == ["mujoco", "pybullet"]
+    agree, total = result.agreement()
+    assert total == 1 and agree + len(result.disagreements) == 1
+    assert "verdicts agree in" in result.summary()
+
+
+def test_compare_with_both_engines_prints_the_agreement(capsys):
+    argv = ["compare", "--engine", "both", "--objects", "tennis_ball", "--mechanisms", "movable_pulley",
+            "--trial", "close", "--workers", "0", "--json"]
+    assert main(argv) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["engine"] == "both" and data["total"] == 1
+    assert len(data["disagreements"]) == data["total"] - data["agree"]
+    assert main(["compare", "--engine", "both", "--objects", "tennis_ball", "--trial", "pick_place"]) == 2
