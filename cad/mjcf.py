@@ -7,13 +7,15 @@ on the joint axis); finger 1's geoms are finger 0's turned 180° about z.
 
 The physics is written in MuJoCo's own terms rather than as torques from Python:
 
-* spiral springs are joint `stiffness` with `springref` = −preload (τ = −k (q + preload));
+* joint ranges run from the design's open stops to its flexion stops (as the URDF's limits);
+* spiral springs are joint `stiffness` with `springref` = open − preload (τ = −k (q − open + preload));
 * the motor spool is a hinge whose armature is the rotor inertia reflected through the gearbox;
   the gearmotor is a `general` actuator on it with the torque-speed line as gain and affine
   velocity bias, clipped by `forcerange` to the driver's limit; the gearbox loss is the spool's
   joint damping (it is not clipped, as in `studio.sim.actuation`);
 * each tendon network is a fixed tendon L = Σ cⱼ qⱼ − r_spool θ, a stiff spring with a dead band
-  (`springlength="0 …"`) so that it pulls when wound (L < 0) and goes slack instead of pushing;
+  (`springlength="L₀ …"`, L₀ = Σ cⱼ openⱼ its length at the open stops) so that it pulls when wound
+  (L < L₀) and goes slack instead of pushing;
   the joint coefficients cⱼ are ∂L/∂qⱼ, the moment arms of the network:
 
   - movable_pulley: cⱼ = rⱼ/2 (the floating pulley halves the take-up; a blocked joint leaves the
@@ -160,8 +162,9 @@ def _finger(palm: ET.Element, design: GripperDesign, i: int, mech: FingerMechani
         body = ET.SubElement(parent, "body", name=f"{pre}_{link}", pos=_fmt((0.0, 0.0, offset * MM)))
         _inertial(body, props[link], turned)
         ET.SubElement(body, "joint", name=f"{pre}_{link}_joint", type="hinge", axis=_fmt((0.0, sign, 0.0)),
-                      range=f"0 {_num(mech.q_max_rad[j])}", limited="true",
-                      stiffness=_num(mech.k_nmm_per_rad[j] * 1e-3), springref=_num(-mech.preload_rad[j]),
+                      range=f"{_num(mech.q_open_rad[j])} {_num(mech.q_max_rad[j])}", limited="true",
+                      stiffness=_num(mech.k_nmm_per_rad[j] * 1e-3),
+                      springref=_num(mech.q_open_rad[j] - mech.preload_rad[j]),
                       damping=_num(damping))
         _geoms(body, link, assets, turned, visual, f"{pre}_collision")
         parent, offset = body, design.proximal_length_mm
@@ -188,23 +191,28 @@ def _tendons(root: ET.Element, design: GripperDesign, mechanism: str) -> None:
     kt = design.tendon_stiffness_n_per_mm * 1e3
     ks = design.spring_tendon_stiffness_n_per_mm * 1e3
     rs = design.spool_radius_mm * MM
-    band = f"0 {_num(SLACK_BAND_M)}"
+    o1, o2 = design.open_stops_rad
     for i in (0, 1):
         pre = f"finger_{i}"
         for role, (c1, c2) in tendon_coefficients_m(design, mechanism).items():
             stiffness = kt if role == "tendon" else ks
+            # just taut at the open stops: the length there (spool unwound) is c1·o1 + c2·o2
+            rest = c1 * o1 + c2 * o2
+            band = f"{_num(rest)} {_num(rest + SLACK_BAND_M)}"
             fixed = ET.SubElement(tendon, "fixed", name=f"{pre}_{role}", stiffness=_num(stiffness), springlength=band)
             ET.SubElement(fixed, "joint", joint=f"{pre}_proximal_joint", coef=_num(c1))
             ET.SubElement(fixed, "joint", joint=f"{pre}_distal_joint", coef=_num(c2))
             if role == "tendon":
                 ET.SubElement(fixed, "joint", joint=f"{pre}_spool_joint", coef=_num(-rs))
     if mechanism == "coupled":
+        o1, o2 = design.open_stops_rad
         ratio = coupled_ratio(design.proximal_pulley_radius_mm, design.coupled_pass_radius_mm,
                               design.distal_pulley_radius_mm)
         equality = ET.SubElement(root, "equality")
         for i in (0, 1):
             ET.SubElement(equality, "joint", name=f"finger_{i}_coupling", joint1=f"finger_{i}_distal_joint",
-                          joint2=f"finger_{i}_proximal_joint", polycoef=f"0 {_num(ratio)} 0 0 0")
+                          joint2=f"finger_{i}_proximal_joint",
+                          polycoef=f"{_num(o2 - ratio * o1)} {_num(ratio)} 0 0 0")  # θ2 = ratio θ1
 
 
 def _actuators(root: ET.Element, spool: SpoolDynamics) -> None:

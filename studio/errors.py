@@ -36,6 +36,11 @@ class JobCancelledError(StudioError):
 
 
 
+class SimulationDivergedError(SimulationError):
+    """The physics left its valid range (a joint far past its stop, a body out of the world): the trial's
+    verdict is `diverged`, with this message as its reason."""
+
+
 #: How many characters of a bad value an error message quotes.
 QUOTE_LIMIT = 40
 

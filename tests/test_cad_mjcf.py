@@ -63,9 +63,11 @@ def test_joint_stops_and_spiral_springs_are_the_designs(models, mech):
         j = _jid(model, name)
         k = 0 if "proximal" in name else 1
         assert model.jnt_limited[j]
-        assert model.jnt_range[j] == pytest.approx((0.0, fm.q_max_rad[k]))
+        # from the open stop (the URDF's lower limit) to the flexion stop; the spring has its preload there
+        assert model.jnt_range[j] == pytest.approx((fm.q_open_rad[k], fm.q_max_rad[k]))
         assert model.jnt_stiffness[j] == pytest.approx(fm.k_nmm_per_rad[k] * 1e-3)
-        assert model.qpos_spring[model.jnt_qposadr[j]] == pytest.approx(-fm.preload_rad[k])
+        assert model.qpos_spring[model.jnt_qposadr[j]] == pytest.approx(fm.q_open_rad[k] - fm.preload_rad[k])
+    assert fm.q_open_rad == pytest.approx(DESIGN.open_stops_rad)
     assert fm.q_max_rad == pytest.approx((math.radians(100.0), math.radians(80.0)))
 
 
@@ -138,9 +140,11 @@ def test_movable_pulley_one_blocked_joint_lets_the_other_close_to_its_stop(model
 def test_coupled_network_one_blocked_joint_stops_the_other_too(models):
     model = models["coupled"]
     ratio = (DESIGN.proximal_pulley_radius_mm - DESIGN.coupled_pass_radius_mm) / DESIGN.distal_pulley_radius_mm
+    o1, o2 = DESIGN.open_stops_rad
     q1, q2 = _close_free_air(model, blocked_proximal_rad=0.2)
     assert q1 == pytest.approx(0.2, abs=0.03)
-    assert q2 == pytest.approx(ratio * q1, abs=0.05)
+    # the ratio holds on the flexion from the open stops (paper eq. 4)
+    assert q2 - o2 == pytest.approx(ratio * (q1 - o1), abs=0.05)
 
 
 def test_zip_bundle_and_export_command_hold_the_mjcf(tmp_path):

@@ -90,7 +90,9 @@ def test_a_network_added_as_one_class_is_found_by_name_and_closes_in_the_one_sol
     try:
         m = FingerMechanism.from_design(GripperDesign(), "thirds_line_for_test")
         assert isinstance(m, ThirdsLine)
-        assert m.tendon_travel_mm(np.array([0.3, 0.3])) == pytest.approx((m.r1_mm + m.r2_mm) * 0.1)
+        o1, o2 = m.q_open_rad  # the travel is taken up from the open stops
+        expected = (m.r1_mm * (0.3 - o1) + m.r2_mm * (0.3 - o2)) / 3
+        assert m.tendon_travel_mm(np.array([0.3, 0.3])) == pytest.approx(expected)
         closing = close_against_outline(GripperDesign(), circle_outline(32.5, (0.0, 34.5)),
                                         mechanism="thirds_line_for_test")
         assert closing.contact_links() == {(0, "proximal"), (0, "distal"), (1, "proximal"), (1, "distal")}

@@ -13,7 +13,7 @@ from studio.design import GripperDesign
 from studio.errors import SimulationError, StudioError
 from studio.session import Session
 from studio.sim.crosscheck import cross_check
-from studio.sim.outcome import CloseEvidence, LiftEvidence, classify_close, classify_lift
+from studio.sim.outcome import PRESS_FORCE_N, Evidence, classify
 from studio.sim.trajectory import Trajectory
 from studio.sim.trial import run_trial
 
@@ -46,14 +46,19 @@ def test_a_mujoco_trajectory_round_trips_through_npz_and_poses_unit_quaternions(
     again = Trajectory.load(mj.save(tmp_path / "mj.npz"))
     assert again.same_as(mj)
     assert np.allclose(np.linalg.norm(mj.wxyz, axis=-1), 1.0)
-    # the object rests on the table and the fingers close on it: the engines see the same scene
-    assert mj.outcome == both["pybullet"].outcome == "held"
+    # the object rests on the table and the fingers close on it: the engines see the same scene. With the
+    # splayed open stops the ball is drawn toward the palm as it is gripped, which the taxonomy calls
+    # pulled_in (it ranks before held); both fingers press on it at the end in both engines
+    assert mj.outcome == both["pybullet"].outcome == "pulled_in"
+    for traj in (mj, both["pybullet"]):
+        assert min(traj.metrics["squeeze_n_finger_0"], traj.metrics["squeeze_n_finger_1"]) > PRESS_FORCE_N
 
 
 def test_mujoco_closes_the_fingers_and_winds_the_tendon_to_the_driver_limit(both):
     mj = both["mujoco"]
     assert mj.q_rad[-1, :, 1].min() > 0.1  # the distals wrap the ball (the proximals may be pushed back)
-    assert mj.q_rad.min() > -0.02 and mj.metadata["max_joint_limit_violation_rad"] < 0.02
+    q_open = np.array(DESIGN.open_stops_rad)
+    assert (mj.q_rad >= q_open - 0.02).all() and mj.metadata["max_joint_limit_violation_rad"] < 0.02
     assert mj.tendon_force_n[-1] == pytest.approx([DESIGN.tendon_force_limit_n] * 2, rel=0.05)
     assert (mj.carriage_mm[-1] > 0).all()
     assert np.isfinite(mj.first_contact_t_s).any()
@@ -79,23 +84,30 @@ def test_engine_and_trial_are_checked():
 
 
 def test_one_classifier_decides_from_engine_neutral_evidence():
-    never = np.full((2, 2), np.nan)
-    touched = np.array([[0.3, np.nan], [0.35, np.nan]])
-    pressing = np.array([[2.0, 0.0], [1.5, 0.0]])
-    one_side = np.array([[2.0, 0.0], [0.0, 0.0]])
-    assert classify_close(CloseEvidence(pressing, touched, 1.0, 0.2))[0] == "held"
-    assert classify_close(CloseEvidence(one_side, touched, 25.0, 0.2))[0] == "ejected"
-    assert classify_close(CloseEvidence(one_side, touched, 2.0, 0.2))[0] == "caged"
-    assert classify_close(CloseEvidence(np.zeros((2, 2)), never, 0.0, 0.2))[0] == "missed"
-    assert classify_lift(LiftEvidence(99.0, 100.0, 0.5, (True, True), None))[0] == "held"
-    outcome, reason = classify_lift(LiftEvidence(3.0, 100.0, 40.0, (False, False), 0.4))
-    assert outcome == "dropped" and "0.40 s into the lift" in reason
+    def ev(squeeze, moved_mm, *, touched=True, lost=None, **lift):
+        return Evidence(touched=touched, squeeze_n=squeeze, approach_displacement_mm=moved_mm,
+                        displacement_mm=abs(moved_mm), contact_lost_s=lost, **lift)
+
+    assert classify(ev((2.0, 1.5), 1.0)).outcome == "held"
+    assert classify(ev((0.0, 0.0), 25.0, lost=0.4)).outcome == "ejected"
+    assert classify(ev((2.0, 0.0), 2.0)).outcome == "caged"
+    assert classify(ev((0.0, 0.0), 0.0, touched=False)).outcome == "missed"
+    assert classify(ev((2.0, 1.5), 1.0, lifted_mm=99.0, lift_height_mm=100.0, slip_mm=0.5)).outcome == "held"
+    dropped = classify(ev((0.0, 0.0), 1.0, lost=0.4, lifted_mm=3.0, lift_height_mm=100.0, slip_mm=40.0))
+    assert dropped.outcome == "dropped" and "contact lost at 0.40 s" in dropped.reason
+
+
+def test_the_mujoco_trial_reports_the_classifiers_verdict_and_numbers(both):
+    traj = both["mujoco"]
+    verdict = traj.metadata["verdict"]
+    assert verdict["outcome"] == traj.outcome and verdict["reason"] == traj.reason
+    assert verdict["numbers"]["squeeze_n_finger_0"] == pytest.approx(traj.metrics["squeeze_n_finger_0"], abs=1e-3)
 
 
 def test_simulate_command_runs_in_mujoco(capsys):
     assert main(["simulate", "--engine", "mujoco", "--object", "tennis_ball", "--trial", "close", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert data["engine"] == "mujoco" and data["outcome"] == "held"
+    assert data["engine"] == "mujoco" and data["outcome"] == "pulled_in"  # kept, pressed, drawn to the palm
 
 
 def test_cross_check_pairs_every_trial_of_both_engines():

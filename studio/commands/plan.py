@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
+from typing import Any
 
 from studio.cli import UsageError, add_design_options, add_json_option, design_from_args, emit, output_path, seed_value
 from studio.commands.progress import progress_bar
@@ -19,10 +21,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_design_options(p)
     p.add_argument("--objects", default="all", metavar="all|NAME,...",
                    help="objects to plan on: 'all' (default) or comma-separated library names")
-    p.add_argument("--per-object", type=int, default=42, metavar="N",
-                   help="grasps wanted per object (default 42: the paper's 760 over 18 objects)")
+    p.add_argument("--per-object", type=int, default=None, metavar="N",
+                   help="grasps wanted per object (default: the paper's pool of 760 shared over the library's "
+                   "objects, rounded up: 43 each for 18)")
     p.add_argument("--seed", type=seed_value, default=0, metavar="S", help="planner seed (default 0)")
     p.add_argument("--mechanism", default=None, metavar="NAME", help="override the design's mechanism")
+    p.add_argument("--lying", action="store_true",
+                   help="plan on the objects as the top-approach trial places them (tall objects laid on their "
+                   "side, e.g. the lying PET bottle); the pool records each object's pose")
     p.add_argument("--out", type=output_path, default=None, metavar="FILE", help="save the pool as .npz")
     p.add_argument("--check-sim", type=int, default=0, metavar="N",
                    help="compare N sampled grasps per object with pybullet close trials (planned on the object "
@@ -47,7 +53,7 @@ def _object_names(spec: str) -> list[str]:
 def _plan(args: argparse.Namespace) -> int:
     from studio.grasp.pool import build_pool
 
-    if args.per_object < 1:
+    if args.per_object is not None and args.per_object < 1:
         raise UsageError(f"--per-object {args.per_object}: must be at least 1")
     if args.check_sim < 0:
         raise UsageError(f"--check-sim {args.check_sim}: must be at least 0")
@@ -57,9 +63,20 @@ def _plan(args: argparse.Namespace) -> int:
     if args.mechanism is not None:
         design = design.replace(mechanism=args.mechanism)
     names = _object_names(args.objects)
+    if args.per_object is None:  # the paper's pool shared over the library, whichever objects are planned
+        from objects.library import object_names
+        from studio.grasp.pool import PAPER_POOL_SIZE
+
+        args.per_object = math.ceil(PAPER_POOL_SIZE / len(object_names()))
     start = time.perf_counter()
     with progress_bar("planning", sys.stderr.isatty() and not args.json, transient=True) as progress:
-        pool = build_pool(design, names, args.per_object, seed=args.seed, progress=progress)
+        targets: list[Any] = list(names)
+        if args.lying:
+            from objects.library import get_object
+            from studio.sim.layout import placed_object  # numpy only: the trial's placement rule
+
+            targets = [placed_object(get_object(n)) for n in names]
+        pool = build_pool(design, targets, args.per_object, seed=args.seed, progress=progress)
     elapsed = time.perf_counter() - start
     saved = str(pool.save(args.out)) if args.out else None
     rows = [r.to_dict() for r in pool.summary()]

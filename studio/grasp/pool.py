@@ -34,6 +34,8 @@ from studio.mechanisms import mechanism_name
 MAX_CONTACTS = 4
 #: Grasps per object in the paper's pool: 760 over 18 objects.
 PAPER_GRASPS_PER_OBJECT = 42
+#: The paper's pool size (§IV): `studio plan` asks each object for its share, rounded up.
+PAPER_POOL_SIZE = 760
 POOL_FORMAT_VERSION = 1
 
 _ARRAYS = ("object_index", "object_T_gripper", "contact_points_mm", "contact_normals", "contact_finger",
@@ -232,7 +234,9 @@ def build_pool(design: GripperDesign, objects: Sequence[Any], per_object: int = 
         if progress is not None:
             progress(i + 1, len(targets))
     meta = {"design": design.to_dict(), "seed": int(seed), "per_object": int(per_object),
-            "mechanism": mechanism}
+            "mechanism": mechanism or design.mechanism,
+            # how each object was posed when planned ("upright" as the library gives it, "on_side")
+            "object_poses": {object_name(t): str(getattr(t, "pose", "upright")) for t in targets}}
     return GraspPool.from_grasps(grasps, names, meta)
 
 

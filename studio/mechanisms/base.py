@@ -2,8 +2,11 @@
 
 Pure numpy; no import of the design record (a network is built from any object with the
 design's pulley, spring, limit and tendon fields, `FingerParameters`). Units: mm, rad, N, N·mm.
-Joint 1 is the knuckle-proximal joint, joint 2 the proximal-distal joint; q = 0 is the open
-stop, flexion is positive.
+Joint 1 is the knuckle-proximal joint, joint 2 the proximal-distal joint; flexion is positive,
+q = 0 is parallel to the palm normal and each joint's open stop is `q_open_rad` (the design's open
+stops; negative opens past parallel). The networks' laws work on the flexion from the open stop,
+θ = q - q_open, where the tendon is just taut and each spring has its preload; this base class
+converts between q and θ in one place, and every public method takes and returns the angles q.
 
 A network gives, for one finger:
 
@@ -26,7 +29,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import ClassVar, Protocol
 
 import numpy as np
@@ -53,6 +56,8 @@ class FingerParameters(Protocol):
     def distal_spring_preload_deg(self) -> float: ...
     @property
     def joint_limits_rad(self) -> tuple[float, float]: ...
+    @property
+    def open_stops_rad(self) -> tuple[float, float]: ...
     @property
     def coupled_pass_radius_mm(self) -> float: ...
     @property
@@ -120,7 +125,7 @@ class FingerMechanism(ABC):
     q_max_rad: tuple[float, float]
     spring_tendon_n_per_mm: float
     tendon_stiffness_n_per_mm: float
-    q_min_rad: tuple[float, float] = (0.0, 0.0)  # the open stops
+    q_open_rad: tuple[float, float] = (0.0, 0.0)  # the open stops (q_max_rad are the flexion stops)
 
     def __init_subclass__(cls, **kwargs: object) -> None:
         super().__init_subclass__(**kwargs)
@@ -140,18 +145,29 @@ class FingerMechanism(ABC):
         k = (design.proximal_spring_nmm_per_rad, design.distal_spring_nmm_per_rad)
         r = (design.proximal_pulley_radius_mm, design.distal_pulley_radius_mm)
         qmax = design.joint_limits_rad
+        qopen = design.open_stops_rad
+        flex = (qmax[0] - qopen[0], qmax[1] - qopen[1])
         return cls(
             r1_mm=r[0], r2_mm=r[1], r12_mm=design.coupled_pass_radius_mm if cls.uses_pass_radius else 0.0,
-            k_nmm_per_rad=k, preload_rad=(p1, cls._distal_preload_rad(r, k, p1, p2, qmax)), q_max_rad=qmax,
+            k_nmm_per_rad=k, preload_rad=(p1, cls._distal_preload_rad(r, k, p1, p2, flex)), q_max_rad=qmax,
             spring_tendon_n_per_mm=design.spring_tendon_stiffness_n_per_mm,
-            tendon_stiffness_n_per_mm=design.tendon_stiffness_n_per_mm,
+            tendon_stiffness_n_per_mm=design.tendon_stiffness_n_per_mm, q_open_rad=qopen,
         )
 
     @classmethod
     def _distal_preload_rad(cls, r: tuple[float, float], k: tuple[float, float], p1: float, p2: float,
-                            qmax: tuple[float, float]) -> float:
-        """The distal spring's preload: the design's, unless the network needs more."""
+                            range_rad: tuple[float, float]) -> float:
+        """The distal spring's preload: the design's, unless the network needs more (`range_rad`: θ at the stops)."""
         return p2
+
+    @property
+    def range_rad(self) -> tuple[float, float]:
+        """Flexion range θ of each joint, from its open stop to its flexion stop."""
+        return (self.q_max_rad[0] - self.q_open_rad[0], self.q_max_rad[1] - self.q_open_rad[1])
+
+    def theta(self, q1: float, q2: float) -> tuple[float, float]:
+        """Flexion from the open stops, θ = q - q_open."""
+        return q1 - self.q_open_rad[0], q2 - self.q_open_rad[1]
 
     # ---------------------------------------------------------------- statics
 
@@ -160,13 +176,17 @@ class FingerMechanism(ABC):
         """Joint torques from actuator tendon force f with the paper's split (eq. 7-9)."""
 
     def spring_torques_nmm(self, q_rad: np.ndarray) -> np.ndarray:
-        """Return-spring torques k_j (q_j + preload_j) (opening, so subtract from the tendon's)."""
+        """Return-spring torques k_j (q_j - open_j + preload_j) (opening, so subtract from the tendon's)."""
         k = np.asarray(self.k_nmm_per_rad)
-        return k * (np.asarray(q_rad, dtype=float) + np.asarray(self.preload_rad))
+        return k * (np.asarray(q_rad, dtype=float) - np.asarray(self.q_open_rad) + np.asarray(self.preload_rad))
+
+    def tendon_travel_mm(self, q_rad: np.ndarray) -> float:
+        """Actuator-side travel the joint angles take up from the open stops (inextensible tendons)."""
+        return self._travel(*self.theta(float(q_rad[0]), float(q_rad[1])))
 
     @abstractmethod
-    def tendon_travel_mm(self, q_rad: np.ndarray) -> float:
-        """Actuator-side travel the joint angles take up (inextensible tendons)."""
+    def _travel(self, t1: float, t2: float) -> float:
+        """Tendon travel at flexions θ = (t1, t2) from the open stops."""
 
     def free_closing_ratio(self) -> float:
         """dq2/dq1 while both links close freely (quasi-static, from 0 to the first stop).
@@ -191,9 +211,13 @@ class FingerMechanism(ABC):
         f, tau1, tau2 = self.branch_tensions_scalar(float(u_mm), float(q_rad[0]), float(q_rad[1]))
         return f, np.array([tau1, tau2])
 
-    @abstractmethod
     def branch_tensions_scalar(self, u_mm: float, q1: float, q2: float) -> tuple[float, float, float]:
         """`branch_tensions` on plain floats, (f_n, tau1_nmm, tau2_nmm): the simulation calls it every step."""
+        return self._tensions(u_mm, q1 - self.q_open_rad[0], q2 - self.q_open_rad[1])
+
+    @abstractmethod
+    def _tensions(self, u_mm: float, t1: float, t2: float) -> tuple[float, float, float]:
+        """`branch_tensions_scalar` at flexions θ = (t1, t2) from the open stops."""
 
     # ---------------------------------------------------------------- quasi-static closing law
 
@@ -206,17 +230,22 @@ class FingerMechanism(ABC):
         """Joint angles after `travel_mm` of tendon, with links held by contact where `blocked`.
 
         A blocked link keeps its angle (the contact takes the extra torque). Returns `stalled` when
-        the travel cannot be taken up: then the angles are the last reachable ones.
+        the travel cannot be taken up: then the angles are the last reachable ones. Angles in and
+        out are joint angles q; the networks' laws work on θ = q - q_open.
         """
-        return self._close(max(float(travel_mm), 0.0), blocked, q_blocked)
+        st = self._close(max(float(travel_mm), 0.0), blocked, self.theta(float(q_blocked[0]), float(q_blocked[1])))
+        if self.q_open_rad == (0.0, 0.0):
+            return st
+        o1, o2 = self.q_open_rad
+        return replace(st, q_rad=(st.q_rad[0] + o1, st.q_rad[1] + o2))
 
     @abstractmethod
-    def _close(self, u: float, blocked: tuple[bool, bool], q_blocked: tuple[float, float]) -> ClosingState:
-        """The closing law at travel u >= 0 (see `close`)."""
+    def _close(self, u: float, blocked: tuple[bool, bool], t_blocked: tuple[float, float]) -> ClosingState:
+        """The closing law at travel u >= 0 on flexions θ in [0, range_rad] (see `close`)."""
 
     def full_closing_travel_mm(self) -> float:
         """Travel that brings the free finger to its stops (or to where it can go no further)."""
-        return self.tendon_travel_mm(np.array(self.q_max_rad))
+        return self._travel(*self.range_rad)
 
 
 def flags(mask: np.ndarray) -> tuple[bool, bool]:

@@ -22,8 +22,7 @@ def coupled_ratio(r1_mm: float, r12_mm: float, r2_mm: float) -> float:
 class Coupled(KnotNetwork):
     name = "coupled"
 
-    def tendon_travel_mm(self, q_rad: np.ndarray) -> float:
-        q1, q2 = float(q_rad[0]), float(q_rad[1])
+    def _travel(self, q1: float, q2: float) -> float:
         return max(self.r1_mm * q1, self.r12_mm * q1 + self.r2_mm * q2)
 
     def free_closing_ratio(self) -> float:
@@ -31,12 +30,12 @@ class Coupled(KnotNetwork):
 
     def full_closing_travel_mm(self) -> float:
         ratio = coupled_ratio(self.r1_mm, self.r12_mm, self.r2_mm)
-        q1_end = min(self.q_max_rad[0], self.q_max_rad[1] / ratio if ratio > 0 else math.inf)
+        q1_end = min(self.range_rad[0], self.range_rad[1] / ratio if ratio > 0 else math.inf)
         return self.r1_mm * q1_end
 
     def _close(self, u: float, blocked: tuple[bool, bool], q_blocked: tuple[float, float]) -> ClosingState:
         ratio = coupled_ratio(self.r1_mm, self.r12_mm, self.r2_mm)
-        qmax = np.array(self.q_max_rad)
+        qmax = np.array(self.range_rad)  # θ: flexion from the open stops
         if any(blocked):
             # a non-stretchable network: one blocked link stops both
             i = 0 if blocked[0] else 1

@@ -24,10 +24,10 @@ class DifferentialNetwork(FingerMechanism):
     def joint_torques_nmm(self, f_n: float) -> np.ndarray:
         return np.array([self.share * self.r1_mm * f_n, self.share * self.r2_mm * f_n])
 
-    def tendon_travel_mm(self, q_rad: np.ndarray) -> float:
-        return self.share * (self.r1_mm * float(q_rad[0]) + self.r2_mm * float(q_rad[1]))
+    def _travel(self, t1: float, t2: float) -> float:
+        return self.share * (self.r1_mm * t1 + self.r2_mm * t2)
 
-    def branch_tensions_scalar(self, u_mm: float, q1: float, q2: float) -> tuple[float, float, float]:
+    def _tensions(self, u_mm: float, q1: float, q2: float) -> tuple[float, float, float]:
         c = self.share
         f = self.tendon_stiffness_n_per_mm * max(u_mm - c * (self.r1_mm * q1 + self.r2_mm * q2), 0.0)
         return f, c * self.r1_mm * f, c * self.r2_mm * f
@@ -37,8 +37,8 @@ class DifferentialNetwork(FingerMechanism):
         r = np.array([self.r1_mm, self.r2_mm])
         k = np.array(self.k_nmm_per_rad)
         p = np.array(self.preload_rad)
-        qmin = np.array(self.q_min_rad)
-        qmax = np.array(self.q_max_rad)
+        qmin = np.zeros(2)  # θ: flexion from the open stops
+        qmax = np.array(self.range_rad)
         fixed = np.array(blocked, dtype=bool)
         qb = np.clip(np.array(q_blocked, dtype=float), qmin, qmax)
 

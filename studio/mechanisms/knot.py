@@ -29,7 +29,7 @@ class KnotNetwork(FingerMechanism):
         """Stiffness of the proximal branch, given that of a plain branch."""
         return branch_n_per_mm
 
-    def branch_tensions_scalar(self, u_mm: float, q1: float, q2: float) -> tuple[float, float, float]:
+    def _tensions(self, u_mm: float, q1: float, q2: float) -> tuple[float, float, float]:
         kt = self.tendon_stiffness_n_per_mm
         r1, r2, r12 = self.r1_mm, self.r2_mm, self.r12_mm
         kb = BRANCH_STIFFNESS_RATIO * kt

@@ -19,6 +19,6 @@ class Sequential(DifferentialNetwork):
 
     @classmethod
     def _distal_preload_rad(cls, r: tuple[float, float], k: tuple[float, float], p1: float, p2: float,
-                            qmax: tuple[float, float]) -> float:
-        f_prox_full = k[0] * (qmax[0] + p1) / r[0]
+                            range_rad: tuple[float, float]) -> float:
+        f_prox_full = k[0] * (range_rad[0] + p1) / r[0]
         return max(p2, SEQUENTIAL_PRELOAD_MARGIN_RATIO * r[1] * f_prox_full / k[1])

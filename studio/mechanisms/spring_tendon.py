@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from studio.mechanisms.base import ClosingState
 from studio.mechanisms.knot import KnotNetwork
 
@@ -17,8 +15,8 @@ from studio.mechanisms.knot import KnotNetwork
 class SpringTendon(KnotNetwork):
     name = "spring_tendon"
 
-    def tendon_travel_mm(self, q_rad: np.ndarray) -> float:
-        return self.r12_mm * float(q_rad[0]) + self.r2_mm * float(q_rad[1])
+    def _travel(self, q1: float, q2: float) -> float:
+        return self.r12_mm * q1 + self.r2_mm * q2
 
     def first_branch_stiffness_n_per_mm(self, branch_n_per_mm: float) -> float:
         """The branch line in series with the spring."""
@@ -28,8 +26,8 @@ class SpringTendon(KnotNetwork):
         r1, r2, r12, ks = self.r1_mm, self.r2_mm, self.r12_mm, self.spring_tendon_n_per_mm
         k2 = self.k_nmm_per_rad[1]
         p2 = self.preload_rad[1]
-        qmax1, qmax2 = self.q_max_rad
-        qmin1, qmin2 = self.q_min_rad
+        qmax1, qmax2 = self.range_rad  # θ: flexion from the open stops
+        qmin1, qmin2 = 0.0, 0.0
         stalled = False
         if blocked[1]:
             q2 = q_blocked[1]
@@ -62,4 +60,4 @@ class SpringTendon(KnotNetwork):
         # joint 1: r1 ks (u - r1 q1) + r12 f2 = k1 (q1 + p1), f2 = k2 (q2 + p2) / r2, q2 = (u - r12 q1)/r2
         num = r1 * ks * u + r12 * k2 * (u / r2 + p2) / r2 - k1 * p1
         den = r1 * r1 * ks + k1 + r12 * r12 * k2 / (r2 * r2)
-        return float(min(max(num / den, self.q_min_rad[0]), self.q_max_rad[0]))
+        return float(min(max(num / den, 0.0), self.range_rad[0]))

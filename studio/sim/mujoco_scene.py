@@ -26,6 +26,7 @@ from studio.gearmotor import SpoolDynamics
 from studio.mechanism import FingerMechanism, MotorModel
 from studio.sensors import HallEncoder
 from studio.sim.layout import MAX_HULL_VERTICES, ObjectModel, start_layout
+from studio.sim.outcome import Evidence, Verdict
 from studio.sim.trajectory import Trajectory
 
 #: Replay sampling period; the first touches are looked for at this period too.
@@ -142,6 +143,7 @@ class MjScene:
         self.data = mujoco.MjData(self.model)
         self.dt = float(self.model.opt.timestep)
         self._index_model()
+        self.data.qpos[self._q_adr] = np.tile(design.open_stops_rad, 2)  # the fingers start on their open stops
         self.mount_pos = np.array(layout.palm_position_m, dtype=float)
         self.mount_wxyz = tuple(float(v) for v in layout.palm_wxyz)
         self._palm_qadr = int(self.model.jnt_qposadr[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT,
@@ -162,6 +164,8 @@ class MjScene:
         self._q_t: list[float] = []
         self._q: list[np.ndarray] = []
         self._rec: list[tuple[Any, ...]] = []
+        self.close_evidence: Evidence | None = None  # what the closing showed (the lift classifies on it)
+        self.verdict: Verdict | None = None  # the classifier's last verdict (in the trajectory's metadata)
 
     # ---------------------------------------------------------------- setup
 
@@ -180,12 +184,15 @@ class MjScene:
         joints = [f"finger_{i}_{link}_joint" for i in (0, 1) for link in _LINKS]
         self._q_adr = np.array([m.jnt_qposadr[jid(n)] for n in joints])
         self._v_adr = np.array([m.jnt_dofadr[jid(n)] for n in joints])
+        self._q_lo = np.array([m.jnt_range[jid(n)][0] for n in joints])  # the open stops
         self._q_hi = np.array([m.jnt_range[jid(n)][1] for n in joints])
         spools = [jid(f"finger_{i}_spool_joint") for i in (0, 1)]
         self._spool_q = np.array([m.jnt_qposadr[j] for j in spools])
         self._spool_v = np.array([m.jnt_dofadr[j] for j in spools])
         self._tendon = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, f"finger_{i}_tendon")
                                  for i in (0, 1)])
+        # the motor tendon's length where it is just taut (at the open stops, spool unwound)
+        self._tendon_rest_m = np.array(m.tendon_lengthspring[self._tendon, 0])
         self._carriage = [(bid(f"finger_{i}_knuckle"), np.array(m.body_pos[bid(f"finger_{i}_carriage")]))
                           for i in (0, 1)]
         # body -> (finger, link) for phalanges; palm and knuckles apart
@@ -343,9 +350,9 @@ class MjScene:
     # ---------------------------------------------------------------- drive state
 
     def tendon_forces_n(self) -> np.ndarray:
-        """Motor-tendon tension per finger: the tendon spring's pull (its length below zero)."""
+        """Motor-tendon tension per finger: the tendon spring's pull (its length below its length at the open stops)."""
         length = self.data.ten_length[self._tendon]
-        return self.design.tendon_stiffness_n_per_mm * 1e3 * np.maximum(-length, 0.0)
+        return self.design.tendon_stiffness_n_per_mm * 1e3 * np.maximum(self._tendon_rest_m - length, 0.0)
 
     def spool_angles_rad(self) -> np.ndarray:
         return np.array(self.data.qpos[self._spool_q])
@@ -369,13 +376,14 @@ class MjScene:
         qd = d.qvel[self._v_adr]
         if not (np.isfinite(d.qvel).all() and np.isfinite(pos).all()):
             raise SimulationError(f"diverged at t = {self.t:.3f} s: a MuJoCo state is not finite")
-        viol = np.maximum(-q, q - self._q_hi)
+        viol = np.maximum(self._q_lo - q, q - self._q_hi)
         worst = float(viol.max())
         self.max_limit_violation_rad = max(self.max_limit_violation_rad, worst)
         if worst > JOINT_LIMIT_SLACK_RAD:
             k = int(np.argmax(viol))
             raise SimulationError(f"diverged at t = {self.t:.3f} s: joint finger_{k // 2}_{_LINKS[k % 2]}_joint at "
-                                  f"{q[k]:.3f} rad is {viol[k]:.2f} rad past its limits [0, {self._q_hi[k]:.3f}] "
+                                  f"{q[k]:.3f} rad is {viol[k]:.2f} rad past its limits "
+                                  f"[{self._q_lo[k]:.3f}, {self._q_hi[k]:.3f}] "
                                   f"(allowed slack {JOINT_LIMIT_SLACK_RAD} rad)")
         if np.abs(qd).max() > MAX_JOINT_SPEED_RAD_S:
             k = int(np.argmax(np.abs(qd)))
@@ -406,7 +414,7 @@ class MjScene:
         cols = list(zip(*self._rec, strict=True))
         t, pos, quat, q, spool_q, spool_v, ten_len, act = (np.array(c) for c in cols[:8])
         kt = self.design.tendon_stiffness_n_per_mm
-        force = kt * 1e3 * np.maximum(-ten_len, 0.0)
+        force = kt * 1e3 * np.maximum(self._tendon_rest_m - ten_len, 0.0)
         carriage = self.design.spool_radius_mm * spool_q - force / kt
         for i, (_, local) in enumerate(self._carriage):
             b, k = 1 + 5 * i + 3, 1 + 5 * i
@@ -434,7 +442,9 @@ class MjScene:
         return Trajectory(body_names=list(self.body_names), sensor_q_rad=sensor_rec,
                           first_contact_t_s=self.first_t.copy(), first_contact_m=self.first_p.copy(),
                           outcome=outcome, reason=reason, metrics={k: float(v) for k, v in metrics.items()},
-                          metadata=self._metadata(trial), **series)
+                          metadata={**self._metadata(trial),
+                                    **({"verdict": self.verdict.to_dict()} if self.verdict is not None else {})},
+                          **series)
 
     def _metadata(self, trial: str) -> dict[str, Any]:
         rc = self.recipe

@@ -16,11 +16,12 @@ import numpy as np
 from cad.mjcf import DEFAULT_RECIPE, Recipe
 from studio.design import GripperDesign
 from studio.errors import SimulationError
-from studio.sim.mujoco_scene import MjScene
-from studio.sim.outcome import CloseEvidence, LiftEvidence, classify_close, classify_lift, fingers_pressing
+from studio.sim.mujoco_scene import MjScene, _wxyz_to_matrix
+from studio.sim.outcome import PRESS_FORCE_N, Evidence, classify, fingers_pressing
 from studio.sim.trajectory import Trajectory
 from studio.sim.trial import (
     HOLD_S,
+    KEPT,
     LIFT_HEIGHT_M,
     LIFT_S,
     SETTLE_S,
@@ -37,9 +38,29 @@ from studio.sim.trial import (
 TRIALS = ("close", "lift")
 
 
+def _contact_lost_s(scene: MjScene, motor_start_s: float) -> float | None:
+    """Seconds after the motor started when the fingers last lost all contact with the object (at the
+    record rate); None if a finger touches at the end or none ever did (as the pybullet scene's)."""
+    if not scene._rec:
+        return None
+    touching = np.array([float(np.sum(r[8])) > PRESS_FORCE_N for r in scene._rec])
+    if touching[-1] or not touching.any():
+        return None
+    last = int(np.flatnonzero(touching)[-1])
+    return float(scene._rec[last + 1][0] - motor_start_s)
+
+
+def _verdict(scene: MjScene, ev: Evidence, metrics: dict[str, float]) -> tuple[str, str, dict[str, float]]:
+    """Classify with the one classifier, keep its record for the trajectory, merge its numbers."""
+    v = classify(ev)
+    scene.verdict = v
+    metrics.update({k: x for k, x in v.numbers.items() if x is not None})
+    return v.outcome, v.reason, metrics
+
+
 def close_in_mujoco(scene: MjScene, progress: ProgressFn | None = None,
                     cancel: CancelFn | None = None) -> tuple[str, str, dict[str, float]]:
-    """Settle, wind both motors to stall, classify held / ejected / caged / missed."""
+    """Settle, wind both motors to stall, classify (`studio.sim.outcome.classify`)."""
     scene.set_motor(0.0)
     p_start, _ = scene.object_pose()
     scene.run(SETTLE_S, cancel=cancel)
@@ -55,19 +76,23 @@ def close_in_mujoco(scene: MjScene, progress: ProgressFn | None = None,
 
     scene.run(close_time_limit_s(scene.mech, scene.motor), stop=stop, progress=progress, cancel=cancel)
     p_end, _ = scene.object_pose()
-    disp = float(np.linalg.norm(p_end - p_settled)) * 1e3
+    d = (p_end - p_settled) * 1e3
     force, _, palm = scene.contact_forces()
-    metrics = {"displacement_mm": disp, "close_time_s": scene.t - SETTLE_S, "stalled": float(stalled[0]),
-               "squeeze_n_finger_0": float(force[0].sum()), "squeeze_n_finger_1": float(force[1].sum()),
+    axis = _wxyz_to_matrix(np.asarray([scene.mount_wxyz]))[0, :, 2]  # the palm's +z: where the fingers point
+    ev = Evidence(touched=bool(np.isfinite(scene.first_t).any()),
+                  squeeze_n=(float(force[0].sum()), float(force[1].sum())),
+                  approach_displacement_mm=float(d @ axis), displacement_mm=float(np.linalg.norm(d)),
+                  contact_lost_s=_contact_lost_s(scene, SETTLE_S))
+    scene.close_evidence = ev
+    metrics = {"close_time_s": scene.t - SETTLE_S, "stalled": float(stalled[0]),
                "palm_force_n": palm, "tendon_force_n": float(np.mean(scene.tendon_forces_n())),
                "settle_displacement_mm": float(np.linalg.norm(p_settled - p_start)) * 1e3}
-    outcome, reason = classify_close(CloseEvidence(force, scene.first_t.copy(), disp, SETTLE_S))
-    return outcome, reason, metrics
+    return _verdict(scene, ev, metrics)
 
 
 def lift_in_mujoco(scene: MjScene, progress: ProgressFn | None = None,
                    cancel: CancelFn | None = None) -> tuple[str, str, dict[str, float]]:
-    """Lift the closed gripper, shake it, hold; held or dropped with the slip in the palm frame."""
+    """Lift the closed gripper, shake it, hold; classify again with the lift, the slip and the squeeze at the end."""
     rel0 = scene.object_in_palm()
     z0 = float(scene.object_pose()[0][2])
     base = scene.mount_pos.copy()
@@ -77,11 +102,8 @@ def lift_in_mujoco(scene: MjScene, progress: ProgressFn | None = None,
         s.place_mount(base + np.array(lift_mount_offset_m(s.t + s.dt - t0)))
         s.t += s.dt  # the per-step clock inside a chunk (`run` sets it exactly after the chunk)
 
-    dropped_at: list[float | None] = [None]
-
     def stop(s: MjScene) -> bool:
         if lift_dropped(float(s.object_pose()[0][2]), z0, s.t - t0, fingers_pressing(s.contact_forces()[0])):
-            dropped_at[0] = s.t
             return s.t - t0 > LIFT_S
         return False
 
@@ -92,10 +114,14 @@ def lift_in_mujoco(scene: MjScene, progress: ProgressFn | None = None,
         scene.on_step = None
     slip = float(np.linalg.norm(scene.object_in_palm() - rel0)) * 1e3
     lifted_mm = (float(scene.object_pose()[0][2]) - z0) * 1e3
-    contact = fingers_pressing(scene.contact_forces()[0])
-    dropped_after = dropped_at[0] - t0 if dropped_at[0] is not None else None
-    outcome, reason = classify_lift(LiftEvidence(lifted_mm, LIFT_HEIGHT_M * 1e3, slip, contact, dropped_after))
-    return outcome, reason, {"slip_mm": slip, "lifted_mm": lifted_mm}
+    force, _, _ = scene.contact_forces()
+    ev0 = scene.close_evidence
+    assert ev0 is not None
+    ev = Evidence(touched=ev0.touched, squeeze_n=(float(force[0].sum()), float(force[1].sum())),
+                  approach_displacement_mm=ev0.approach_displacement_mm, displacement_mm=ev0.displacement_mm,
+                  contact_lost_s=_contact_lost_s(scene, SETTLE_S), lifted_mm=lifted_mm,
+                  lift_height_mm=LIFT_HEIGHT_M * 1e3, slip_mm=slip)
+    return _verdict(scene, ev, {})
 
 
 def run_mujoco_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanism: str | None = None,
@@ -117,7 +143,7 @@ def run_mujoco_trial(design: GripperDesign, obj: Any, trial: str = "close", *, m
     outcome, reason, metrics = close_in_mujoco(scene, _progress_slice(progress, 0.0, 0.5 if trial == "lift" else 1.0),
                                                cancel)
     if trial == "lift":
-        if outcome in ("held", "caged"):
+        if outcome in KEPT:
             outcome, reason, more = lift_in_mujoco(scene, _progress_slice(progress, 0.5, 1.0), cancel)
             metrics.update(more)
         else:
