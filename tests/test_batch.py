@@ -12,6 +12,7 @@ from studio.batch import SweepError, design_id, evaluate_design, load_sweep, par
 from studio.cli import main
 from studio.design import FIELD_SPECS, GripperDesign
 from studio.engine import InProcessRunner, ProcessPoolRunner
+from studio.sim.outcome import OUTCOME_CLASSES
 
 DERIVED_ONLY = {"outputs": {"derived": True}}
 
@@ -268,7 +269,7 @@ def test_every_output_kind_lands_in_the_table_and_the_export_on_disk(tmp_path: P
     pool = build_pool(design, ["tennis_ball"], per_object=4, seed=1)
     assert row["quality.Q"] == pytest.approx(pool.total_quality())
     assert row["quality.num_grasps"] == len(pool)
-    assert row["trials.tennis_ball"] in ("held", "ejected", "missed", "dropped")
+    assert row["trials.tennis_ball"] in OUTCOME_CLASSES
     files = sorted(p.relative_to(tmp_path / "designs" / row["design_id"]).as_posix()
                    for p in (tmp_path / "designs" / row["design_id"]).rglob("*") if p.is_file())
     assert "stl/proximal.stl" in files and "urdf/gripper.urdf" in files

@@ -10,8 +10,10 @@ import websockets.exceptions
 from viser_client import HeadlessClient
 
 from studio.cli import main
+from studio.design import FIELD_SPECS
 from studio.server.access import AccessError, AccessPolicy
 from studio.server.app import StudioApp
+from studio.server.panels import panel_label
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +79,7 @@ def test_the_page_request_with_the_token_sets_the_cookie_its_websocket_then_show
     client = HeadlessClient(app.port, origin=_own_origin(app), cookie=cookie.split(";")[0])
     try:
         tab = app.wait_for_tabs(1)[0]
-        assert client.gui("Proximal length [mm]")
+        assert client.gui(panel_label(FIELD_SPECS["proximal_length_mm"]))
         assert tab.client.client_id in app.tabs
     finally:
         client.close()

@@ -9,7 +9,9 @@ import viser
 import websockets.sync.client
 from viser_client import CAMERA, WAIT_S, HeadlessClient
 
+from studio.design import FIELD_SPECS
 from studio.server.app import StudioApp
+from studio.server.panels import panel_label
 from studio.server.worker import FairGate, SessionWorker
 
 
@@ -99,7 +101,7 @@ def test_a_client_that_never_reads_its_socket_is_disconnected(tmp_path):
                 return False
 
             _until(flood, timeout=2 * WAIT_S)
-        assert len(app.tabs) == 1 and watcher.gui("Proximal length [mm]")
+        assert len(app.tabs) == 1 and watcher.gui(panel_label(FIELD_SPECS["proximal_length_mm"]))
     finally:
         watcher.close()
         app.stop()

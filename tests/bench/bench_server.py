@@ -30,10 +30,12 @@ import viser  # noqa: E402
 import websockets  # noqa: E402
 from viser_client import CAMERA, HeadlessClient, decode_server_frame  # noqa: E402
 
+from studio.design import FIELD_SPECS
 from studio.server.app import StudioApp  # noqa: E402
+from studio.server.panels import panel_label
 
 NODE = "/gripper/finger_0_proximal"
-SLIDER = "Proximal length [mm]"
+SLIDER = panel_label(FIELD_SPECS["proximal_length_mm"])
 
 
 async def _hammer_one(port: int, token: str | None, hz: float, stop_at: float, ready: object) -> int:
