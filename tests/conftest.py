@@ -44,3 +44,23 @@ def fifo_reader():
         return result[0]
 
     return read
+
+
+@pytest.fixture()
+def app(tmp_path):
+    """A real studio server on a free loopback port (a module may override it, e.g. module-scoped)."""
+    from studio.server.app import StudioApp
+
+    a = StudioApp(port=0, designs_dir=tmp_path / "designs", settle_s=0.15)
+    yield a
+    a.stop()
+
+
+@pytest.fixture()
+def client(app):
+    """A headless websocket client of `app`, with its access token."""
+    from viser_client import HeadlessClient
+
+    c = HeadlessClient(app.port, token=app.token)
+    yield c
+    c.close()

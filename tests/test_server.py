@@ -22,20 +22,6 @@ from studio.server.tab import StudioTab
 SLIDER = panel_label(FIELD_SPECS["proximal_length_mm"])
 
 
-@pytest.fixture()
-def app(tmp_path):
-    a = StudioApp(port=0, designs_dir=tmp_path / "designs", settle_s=0.15)
-    yield a
-    a.stop()
-
-
-@pytest.fixture()
-def client(app):
-    c = HeadlessClient(app.port, token=app.token)
-    yield c
-    c.close()
-
-
 def _tab(app: StudioApp, index: int = 0, count: int = 1) -> StudioTab:
     tab = sorted(app.wait_for_tabs(count), key=lambda t: t.client.client_id)[index]
     tab.worker.wait_idle()

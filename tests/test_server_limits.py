@@ -7,7 +7,6 @@ import uuid
 
 import pytest
 import trimesh
-from viser_client import HeadlessClient
 
 from studio.design import GripperDesign, design_to_text
 from studio.server.app import StudioApp
@@ -20,13 +19,6 @@ def app(tmp_path_factory):
     a = StudioApp(port=0, designs_dir=tmp_path_factory.mktemp("designs"), settle_s=0.15)
     yield a
     a.stop()
-
-
-@pytest.fixture()
-def client(app):
-    c = HeadlessClient(app.port, token=app.token)
-    yield c
-    c.close()
 
 
 def _tab(app, client):

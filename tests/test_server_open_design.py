@@ -3,24 +3,8 @@
 from __future__ import annotations
 
 import pytest
-from viser_client import HeadlessClient
 
 from studio.design import GripperDesign
-from studio.server.app import StudioApp
-
-
-@pytest.fixture()
-def app(tmp_path):
-    a = StudioApp(port=0, designs_dir=tmp_path / "designs", settle_s=0.15)
-    yield a
-    a.stop()
-
-
-@pytest.fixture()
-def client(app):
-    c = HeadlessClient(app.port, token=app.token)
-    yield c
-    c.close()
 
 
 @pytest.mark.parametrize(("name", "content", "reason"), [
