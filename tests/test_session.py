@@ -254,7 +254,7 @@ def test_an_uploaded_mesh_is_imported_in_mm_and_selected(session):
 
 
 def test_an_upload_over_the_size_limit_is_refused_before_import(session, monkeypatch):
-    monkeypatch.setattr("studio.session.MAX_UPLOAD_BYTES", 1000)
+    monkeypatch.setattr("studio.session.scene.MAX_UPLOAD_BYTES", 1000)
     with pytest.raises(StudioError, match="over the upload limit"):
         session.upload_object("big.stl", b"x" * 2000)
 
