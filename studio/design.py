@@ -1,8 +1,9 @@
 """GripperDesign: the one flat, frozen design record (mm, deg, g, N, N·mm at this boundary).
 
 Every field carries its unit in its name and its bounds, step, label and panel group in its
-metadata. That metadata is the single source for validation, CLI help, the studio's sliders,
-the optimiser's bounds and the property tests' strategies. Load/save TOML and JSON with a
+metadata (a FieldSpec, studio/design_fields.py; where each default comes from is in
+studio/design_provenance.py). That metadata is the single source for validation, CLI help, the
+studio's sliders, the optimiser's bounds and the property tests' strategies. Load/save TOML and JSON with a
 schema version; unknown keys are errors, missing keys take their defaults.
 """
 
@@ -15,14 +16,19 @@ import math
 import os
 import tomllib
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import tomli_w
 
+from studio.design_fields import FieldSpec as FieldSpec
+from studio.design_fields import choice_field, num_field
+from studio.design_provenance import PROVENANCE as PROVENANCE
+from studio.design_provenance import SOURCES as SOURCES
 from studio.errors import DesignError, quote
-from studio.files import FileError, read_regular_file, write_atomic
+from studio.files import FileError, read_regular_file
+from studio.files import write_atomic as write_atomic  # re-exported: callers write design files through it
 from studio.mechanisms import network_names
 
 SCHEMA_VERSION = 1
@@ -41,227 +47,132 @@ GROUPS: tuple[str, ...] = ("Links", "Pulleys & springs", "Motor & tendon", "Mech
 
 
 @dataclass(frozen=True)
-class FieldSpec:
-    """Metadata of one design field: bounds, slider step, label, panel group, help text."""
-
-    name: str
-    kind: str  # "float", "int" or "choice"
-    default: Any
-    lo: float | None
-    hi: float | None
-    step: float | None
-    label: str
-    group: str
-    help: str
-    choices: tuple[str, ...] = ()
-    optimisable: bool = False
-    #: where the default comes from: "paper" (note: the section), "derived" (note: from what) or
-    #: "assumed" (note: the reason); see PROVENANCE
-    source: str = "assumed"
-    source_note: str = ""
-
-    def check(self, value: Any) -> Any:
-        """Return the value coerced to the field's type, or raise DesignError naming the field.
-
-        Any value is answered with a DesignError, never another exception: inf, NaN, 1e400, a
-        400-digit integer, a string, a list nested 1,000 deep. The message quotes at most a few
-        dozen characters of the value.
-        """
-        if self.kind == "choice":
-            if not isinstance(value, str) or value not in self.choices:
-                raise DesignError(
-                    f"{self.name}={quote(value)} is not allowed; choose one of: {', '.join(self.choices)}",
-                    self.name,
-                )
-            return value
-        assert self.lo is not None and self.hi is not None
-        allowed = f"allowed: {self.lo:g} to {self.hi:g}"
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise DesignError(f"{self.name}={quote(value)} is not a number; {allowed}", self.name)
-        # Compare exact values before any conversion: float(10**400) and int(inf) both raise.
-        if (isinstance(value, float) and not math.isfinite(value)) or not self.lo <= value <= self.hi:
-            raise DesignError(f"{self.name}={quote(value)} is out of range; {allowed}", self.name)
-        if self.kind == "int":
-            if value != int(value):
-                raise DesignError(f"{self.name}={quote(value)} must be a whole number; {allowed}", self.name)
-            return int(value)
-        return float(value)
-
-    def parse(self, text: str) -> Any:
-        """Parse a CLI/TOML string for this field (used by `--set field=value`)."""
-        if self.kind == "choice":
-            return self.check(text)
-        try:
-            number = float(text)
-        except ValueError:
-            raise DesignError(
-                f"{self.name}={quote(text)} is not a number; allowed: {self.lo:g} to {self.hi:g}", self.name
-            ) from None
-        return self.check(number)
-
-
-def _num(
-    default: float,
-    lo: float,
-    hi: float,
-    step: float,
-    label: str,
-    group: str,
-    help: str,
-    *,
-    optimisable: bool = False,
-    kind: str = "float",
-) -> Any:
-    return field(
-        default=default,
-        metadata={
-            "spec": dict(
-                kind=kind, lo=lo, hi=hi, step=step, label=label, group=group, help=help,
-                optimisable=optimisable,
-            )
-        },
-    )
-
-
-def _choice(default: str, choices: tuple[str, ...], label: str, group: str, help: str) -> Any:
-    return field(
-        default=default,
-        metadata={
-            "spec": dict(
-                kind="choice", lo=None, hi=None, step=None, label=label, group=group, help=help,
-                choices=choices,
-            )
-        },
-    )
-
-
-@dataclass(frozen=True)
 class GripperDesign:
     """A complete, validated gripper design. Construct, then `replace(**changes)` to edit."""
 
     # --- links (paper Table 1; defaults are the paper's optimum) ---
-    knuckle_length_mm: float = _num(
+    knuckle_length_mm: float = num_field(
         34.2, 25.0, 35.0, 0.1, "Knuckle length [mm]", "Links",
         "palm-fixed knuckle, palm face to proximal joint axis (paper Table 1: 25-35)", optimisable=True)
-    proximal_length_mm: float = _num(
+    proximal_length_mm: float = num_field(
         58.4, 45.0, 75.0, 0.1, "Proximal length [mm]", "Links",
         "proximal phalanx, joint axis to joint axis (paper Table 1: 45-75)", optimisable=True)
-    distal_length_mm: float = _num(
+    distal_length_mm: float = num_field(
         44.4, 25.0, 45.0, 0.1, "Distal length [mm]", "Links",
         "distal phalanx, joint axis to fingertip (paper Table 1: 25-45)", optimisable=True)
-    link_width_mm: float = _num(
+    link_width_mm: float = num_field(
         20.0, 12.0, 30.0, 0.5, "Link width [mm]", "Links", "finger width along the joint axes")
-    link_thickness_mm: float = _num(
+    link_thickness_mm: float = num_field(
         18.0, 10.0, 30.0, 0.5, "Link thickness [mm]", "Links",
         "finger thickness in the closing plane (palmar face to back face)")
-    palm_width_mm: float = _num(
+    palm_width_mm: float = num_field(
         90.0, 50.0, 140.0, 0.5, "Palm width [mm]", "Links", "distance between the two fingers' joint axes")
-    proximal_joint_limit_deg: float = _num(
+    proximal_joint_limit_deg: float = num_field(
         90.0, 30.0, 120.0, 1.0, "Proximal joint limit [deg]", "Links", "flexion stop of the proximal joint")
-    distal_joint_limit_deg: float = _num(
+    distal_joint_limit_deg: float = num_field(
         90.0, 30.0, 120.0, 1.0, "Distal joint limit [deg]", "Links", "flexion stop of the distal joint")
-    proximal_open_stop_deg: float = _num(
+    proximal_open_stop_deg: float = num_field(
         OPEN_STOP_DEFAULT_DEG, -45.0, 0.0, 1.0, "Proximal open stop [deg]", "Links",
         "opening stop of the proximal joint; negative opens past parallel, so the fingers splay and can "
         "straddle and wrap wider objects (the stop lug on the knuckle's fork is turned to match)")
-    distal_open_stop_deg: float = _num(
+    distal_open_stop_deg: float = num_field(
         0.0, -30.0, 0.0, 1.0, "Distal open stop [deg]", "Links",
         "opening stop of the distal joint relative to the proximal; negative lets the distal bend back")
 
     # --- pulleys and springs ---
-    proximal_pulley_radius_mm: float = _num(
+    proximal_pulley_radius_mm: float = num_field(
         8.1, 3.0, 12.0, 0.1, "Proximal pulley radius [mm]", "Pulleys & springs",
         "joint pulley at the knuckle-proximal joint (tendon moment arm)")
-    distal_pulley_radius_mm: float = _num(
+    distal_pulley_radius_mm: float = num_field(
         6.0, 3.0, 12.0, 0.1, "Distal pulley radius [mm]", "Pulleys & springs",
         "joint pulley at the proximal-distal joint; default ratio 8.1/6.0 = 1.35 (paper)")
-    proximal_spring_nmm_per_rad: float = _num(
+    proximal_spring_nmm_per_rad: float = num_field(
         20.0, 1.0, 200.0, 0.5, "Proximal spring [N·mm/rad]", "Pulleys & springs",
         "spiral (torsion) return spring at the proximal joint")
-    distal_spring_nmm_per_rad: float = _num(
+    distal_spring_nmm_per_rad: float = num_field(
         11.0, 1.0, 200.0, 0.5, "Distal spring [N·mm/rad]", "Pulleys & springs",
         "spiral return spring at the distal joint; default tuned so r1²/k1 = r2²/k2")
-    proximal_spring_preload_deg: float = _num(
+    proximal_spring_preload_deg: float = num_field(
         10.0, 0.0, 90.0, 1.0, "Proximal spring preload [deg]", "Pulleys & springs",
         "pre-twist of the proximal spring at the open stop (proximal_open_stop_deg)")
-    distal_spring_preload_deg: float = _num(
+    distal_spring_preload_deg: float = num_field(
         10.0, 0.0, 90.0, 1.0, "Distal spring preload [deg]", "Pulleys & springs",
         "pre-twist of the distal spring at the open stop (distal_open_stop_deg)")
-    spool_radius_mm: float = _num(
+    spool_radius_mm: float = num_field(
         5.0, 3.0, 15.0, 0.1, "Spool radius [mm]", "Pulleys & springs", "motor spool (drum) radius")
-    joint_damping_nmms_per_rad: float = _num(
+    joint_damping_nmms_per_rad: float = num_field(
         0.1, 0.0, 10.0, 0.01, "Joint damping [N·mm·s/rad]", "Pulleys & springs",
         "viscous damping at each joint (simulation)")
 
     # --- motor and tendon (paper §IV gearmotor) ---
-    motor_stall_torque_nm: float = _num(
+    motor_stall_torque_nm: float = num_field(
         0.0125, 0.001, 0.5, 0.0005, "Motor stall torque [N·m]", "Motor & tendon",
         "paper: 0.0125 N·m; which shaft it belongs to is motor_rating_side")
-    motor_rated_torque_nm: float = _num(
+    motor_rated_torque_nm: float = num_field(
         0.00569, 0.0005, 0.5, 0.0001, "Motor rated torque [N·m]", "Motor & tendon", "paper: 0.00569 N·m")
-    motor_no_load_speed_rpm: float = _num(
+    motor_no_load_speed_rpm: float = num_field(
         1200.0, 10.0, 30000.0, 10.0, "Motor no-load speed [rpm]", "Motor & tendon", "paper: 1200 rpm")
-    motor_gear_ratio: float = _num(
+    motor_gear_ratio: float = num_field(
         100.0, 1.0, 1000.0, 1.0, "Gear ratio", "Motor & tendon", "built-in gearbox (paper: 100:1)")
-    gearbox_efficiency_ratio: float = _num(
+    gearbox_efficiency_ratio: float = num_field(
         0.6, 0.2, 1.0, 0.01, "Gearbox efficiency", "Motor & tendon",
         "used only when the ratings are motor-shaft figures")
-    motor_rating_side: str = _choice(
+    motor_rating_side: str = choice_field(
         "motor_shaft", MOTOR_RATING_SIDES, "Ratings belong to", "Motor & tendon",
         "motor_shaft: torque and speed are the motor's, the gearbox multiplies torque by ratio*efficiency "
         "and divides speed (the self-consistent reading, docs/physics.md); output_shaft: the figures "
         "are at the spool already")
-    motor_mass_g: float = _num(50.0, 5.0, 500.0, 1.0, "Motor mass [g]", "Motor & tendon", "paper: 50 g")
-    motor_stall_current_a: float = _num(
+    motor_mass_g: float = num_field(50.0, 5.0, 500.0, 1.0, "Motor mass [g]", "Motor & tendon", "paper: 50 g")
+    motor_stall_current_a: float = num_field(
         0.75, 0.05, 10.0, 0.01, "Motor stall current [A]", "Motor & tendon",
         "not in the paper: typical of a 6 V micro gearmotor; current is modelled proportional to torque")
-    motor_shaft_diameter_mm: float = _num(
+    motor_shaft_diameter_mm: float = num_field(
         3.0, 2.0, 6.0, 0.1, "Motor shaft diameter [mm]", "Motor & tendon", "D-shaft of the gearmotor")
-    tendon_force_limit_n: float = _num(
+    tendon_force_limit_n: float = num_field(
         40.0, 1.0, 300.0, 0.5, "Tendon force limit [N]", "Motor & tendon",
         "current limit of the driver expressed as tendon force; the motor stalls at the lower of this and "
         "its stall force")
-    tendon_diameter_mm: float = _num(
+    tendon_diameter_mm: float = num_field(
         0.8, 0.3, 1.5, 0.05, "Tendon diameter [mm]", "Motor & tendon", "braided line (e.g. Dyneema)")
-    tendon_stiffness_n_per_mm: float = _num(
+    tendon_stiffness_n_per_mm: float = num_field(
         50.0, 1.0, 500.0, 1.0, "Tendon stiffness [N/mm]", "Motor & tendon",
         "axial stiffness of the tendon between spool and pulleys (simulation)")
 
     # --- mechanism ---
-    mechanism: str = _choice(
+    mechanism: str = choice_field(
         "movable_pulley", MECHANISMS, "Mechanism", "Mechanism",
         "movable_pulley (paper eq. 9-13), sequential (one link after the other), coupled (eq. 1-4), "
         "spring_tendon (eq. 5-8)")
-    spring_tendon_stiffness_n_per_mm: float = _num(
+    spring_tendon_stiffness_n_per_mm: float = num_field(
         2.0, 0.1, 50.0, 0.1, "Stretchable-branch spring [N/mm]", "Mechanism",
         "linear spring in the first tendon branch of spring_tendon (paper eq. 5)")
-    coupled_pass_radius_mm: float = _num(
+    coupled_pass_radius_mm: float = num_field(
         0.0, 0.0, 6.0, 0.1, "Pass-over radius r₁² [mm]", "Mechanism",
         "radius at which the second branch passes the proximal joint (paper eq. 4; 0 = through the axis)")
-    finger_friction_ratio: float = _num(
+    finger_friction_ratio: float = num_field(
         0.8, 0.1, 2.0, 0.05, "Finger friction μ", "Mechanism", "static friction coefficient of the finger surface")
 
     # --- sensors ---
-    sensor_resolution_bits: int = _num(
+    sensor_resolution_bits: int = num_field(
         12, 8, 16, 1, "Hall encoder resolution [bits]", "Sensors", "absolute magnetic encoder", kind="int")
-    sensor_noise_deg: float = _num(
+    sensor_noise_deg: float = num_field(
         0.1, 0.0, 2.0, 0.01, "Hall encoder noise [deg]", "Sensors", "standard deviation of the reading")
-    sensor_rate_hz: float = _num(200.0, 10.0, 1000.0, 10.0, "Hall sample rate [Hz]", "Sensors", "readings per s")
-    magnet_diameter_mm: float = _num(
+    sensor_rate_hz: float = num_field(200.0, 10.0, 1000.0, 10.0, "Hall sample rate [Hz]", "Sensors", "readings per s")
+    magnet_diameter_mm: float = num_field(
         4.0, 2.0, 8.0, 0.5, "Magnet diameter [mm]", "Sensors", "diametral magnet on the joint axis")
-    magnet_thickness_mm: float = _num(2.0, 1.0, 4.0, 0.5, "Magnet thickness [mm]", "Sensors", "magnet height")
+    magnet_thickness_mm: float = num_field(2.0, 1.0, 4.0, 0.5, "Magnet thickness [mm]", "Sensors", "magnet height")
 
     # --- print ---
-    pin_diameter_mm: float = _num(3.0, 2.0, 5.0, 0.1, "Pin diameter [mm]", "Print", "steel joint pins")
-    print_clearance_mm: float = _num(
+    pin_diameter_mm: float = num_field(3.0, 2.0, 5.0, 0.1, "Pin diameter [mm]", "Print", "steel joint pins")
+    print_clearance_mm: float = num_field(
         0.25, 0.05, 0.6, 0.05, "Print clearance [mm]", "Print", "radial clearance on bores that turn")
-    min_wall_mm: float = _num(1.2, 0.8, 3.0, 0.1, "Minimum wall [mm]", "Print", "thinnest printed wall")
-    pla_density_g_per_cm3: float = _num(1.24, 1.0, 1.5, 0.01, "PLA density [g/cm³]", "Print", "filament density")
-    infill_ratio: float = _num(0.3, 0.05, 1.0, 0.05, "Infill", "Print", "infill fraction inside the shells")
-    shell_thickness_mm: float = _num(1.2, 0.4, 3.0, 0.1, "Shell thickness [mm]", "Print", "perimeters + skins")
-    bed_x_mm: float = _num(220.0, 100.0, 500.0, 5.0, "Bed X [mm]", "Print", "printer bed size")
-    bed_y_mm: float = _num(220.0, 100.0, 500.0, 5.0, "Bed Y [mm]", "Print", "printer bed size")
-    bed_z_mm: float = _num(250.0, 100.0, 500.0, 5.0, "Bed Z [mm]", "Print", "printer build height")
+    min_wall_mm: float = num_field(1.2, 0.8, 3.0, 0.1, "Minimum wall [mm]", "Print", "thinnest printed wall")
+    pla_density_g_per_cm3: float = num_field(1.24, 1.0, 1.5, 0.01, "PLA density [g/cm³]", "Print", "filament density")
+    infill_ratio: float = num_field(0.3, 0.05, 1.0, 0.05, "Infill", "Print", "infill fraction inside the shells")
+    shell_thickness_mm: float = num_field(1.2, 0.4, 3.0, 0.1, "Shell thickness [mm]", "Print", "perimeters + skins")
+    bed_x_mm: float = num_field(220.0, 100.0, 500.0, 5.0, "Bed X [mm]", "Print", "printer bed size")
+    bed_y_mm: float = num_field(220.0, 100.0, 500.0, 5.0, "Bed Y [mm]", "Print", "printer bed size")
+    bed_z_mm: float = num_field(250.0, 100.0, 500.0, 5.0, "Bed Z [mm]", "Print", "printer build height")
 
     def __post_init__(self) -> None:
         for spec in FIELD_SPECS.values() if FIELD_SPECS else _build_specs():
@@ -297,67 +208,6 @@ class GripperDesign:
     def open_stops_rad(self) -> tuple[float, float]:
         """The open stops (lower joint limits; negative = open past parallel)."""
         return (math.radians(self.proximal_open_stop_deg), math.radians(self.distal_open_stop_deg))
-
-
-#: Where each field's default comes from: (kind, note). kind "paper" cites the section, "derived"
-#: says from what, "assumed" gives the reason. Every field must have an entry (checked at import).
-PROVENANCE: dict[str, tuple[str, str]] = {
-    "knuckle_length_mm": ("paper", "§IV: the optimum 34.2 mm; bounds from Table 1"),
-    "proximal_length_mm": ("paper", "§IV: the optimum 58.4 mm; bounds from Table 1"),
-    "distal_length_mm": ("paper", "§IV: the optimum 44.4 mm; bounds from Table 1"),
-    "link_width_mm": ("assumed", "the paper gives no width; 20 mm holds the pin, the magnet and the PCB slot"),
-    "link_thickness_mm": ("assumed", "the paper gives no thickness; 18 mm holds the 8.1 mm pulley and its tendon"),
-    "palm_width_mm": ("assumed", "the paper gives no palm size; 90 mm leaves 72 mm between the knuckles"),
-    "proximal_joint_limit_deg": ("assumed", "the paper gives no stop angle; 90° lets the link wrap a quarter turn"),
-    "distal_joint_limit_deg": ("assumed", "the paper gives no stop angle; 90° lets the link wrap a quarter turn"),
-    "proximal_open_stop_deg": ("assumed", "the paper gives no open angle; -20° chosen by measurement: from "
-                                          "-10° every library object is straddled, and -20° is the widest splay at "
-                                          "which all 18 still give their full share of the pool (774 grasps) with "
-                                          "the most 3-4-link grasps (docs/verdicts.md)"),
-    "distal_open_stop_deg": ("assumed", "the paper gives no open angle; the distal opens to straight on the proximal"),
-    "proximal_pulley_radius_mm": ("derived", "1.35 x the distal radius: the paper's regressed pulley ratio (§IV)"),
-    "distal_pulley_radius_mm": ("assumed", "the paper gives the ratio, not the radii; 6 mm fits the pin, its wall "
-                                           "and the tendon groove"),
-    "proximal_spring_nmm_per_rad": ("assumed", "the paper uses spiral springs (§II) without a rate"),
-    "distal_spring_nmm_per_rad": ("derived", "k2 = k1 (r2/r1)^2, so that r1²/k1 = r2²/k2: equal branch travel"),
-    "proximal_spring_preload_deg": ("assumed", "no preload in the paper; 10° keeps the link on its open stop"),
-    "distal_spring_preload_deg": ("assumed", "no preload in the paper; 10° keeps the link on its open stop"),
-    "spool_radius_mm": ("assumed", "§IV mentions a pulley on the output shaft, not its size"),
-    "joint_damping_nmms_per_rad": ("assumed", "simulation damping of the printed joints; not in the paper"),
-    "motor_stall_torque_nm": ("paper", "§IV: maximum rated stall torque 0.0125 N·m"),
-    "motor_rated_torque_nm": ("paper", "§IV: maximum rated output torque 0.00569 N·m"),
-    "motor_no_load_speed_rpm": ("paper", "§IV: 1200 rpm"),
-    "motor_gear_ratio": ("paper", "§IV: built-in 100:1 gearbox"),
-    "gearbox_efficiency_ratio": ("assumed", "not in the paper; typical of a small spur gearbox (0.5-0.7)"),
-    "motor_rating_side": ("assumed", "the paper does not say which shaft its ratings are for; motor-shaft figures "
-                                     "are the reading that is consistent with a 50 g motor (see the field's help)"),
-    "motor_mass_g": ("paper", "§IV: motor and gearbox 50 g"),
-    "motor_stall_current_a": ("assumed", "not in the paper; typical of a 6 V micro gearmotor"),
-    "motor_shaft_diameter_mm": ("assumed", "not in the paper; the common 3 mm D-shaft of micro gearmotors"),
-    "tendon_force_limit_n": ("assumed", "a driver current limit, so that a thin bottle is not crushed; not in the "
-                                        "paper"),
-    "tendon_diameter_mm": ("assumed", "not in the paper; a 0.8 mm braided line"),
-    "tendon_stiffness_n_per_mm": ("assumed", "simulation stiffness of a braided line of the finger's length"),
-    "mechanism": ("paper", "§II, Fig. 5-7: the movable pulley is the paper's proposed network"),
-    "spring_tendon_stiffness_n_per_mm": ("assumed", "§II eq. 5 adds a linear spring without a value"),
-    "coupled_pass_radius_mm": ("paper", "§II eq. 9: r_j² = 0 decouples the torque-force relation"),
-    "finger_friction_ratio": ("assumed", "§III-A uses μs without a value; 0.8 for a rubber-padded finger"),
-    "sensor_resolution_bits": ("assumed", "§IV: hall-effect absolute sensors, model not given; a 12-bit encoder IC"),
-    "sensor_noise_deg": ("assumed", "not in the paper; typical of a 12-bit magnetic encoder"),
-    "sensor_rate_hz": ("assumed", "not in the paper; a typical polling rate"),
-    "magnet_diameter_mm": ("assumed", "§IV: 'a small permanent magnet'; a 4 mm diametral disc"),
-    "magnet_thickness_mm": ("assumed", "§IV: 'a small permanent magnet'; a 2 mm disc"),
-    "pin_diameter_mm": ("assumed", "not in the paper; 3 mm steel dowel pins"),
-    "print_clearance_mm": ("assumed", "a usual FDM clearance for turning fits"),
-    "min_wall_mm": ("assumed", "three 0.4 mm perimeters"),
-    "pla_density_g_per_cm3": ("derived", "§IV prints in PLA; its datasheet density"),
-    "infill_ratio": ("assumed", "a usual infill for functional parts"),
-    "shell_thickness_mm": ("assumed", "three 0.4 mm perimeters"),
-    "bed_x_mm": ("assumed", "a common 220 x 220 x 250 mm printer"),
-    "bed_y_mm": ("assumed", "a common 220 x 220 x 250 mm printer"),
-    "bed_z_mm": ("assumed", "a common 220 x 220 x 250 mm printer"),
-}
-SOURCES: tuple[str, ...] = ("paper", "derived", "assumed")
 
 
 def _build_specs() -> list[FieldSpec]:

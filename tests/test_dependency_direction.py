@@ -42,7 +42,8 @@ HEAVY = {
 }
 
 PURE = ("cad/", "objects/", "studio/mechanism.py", "studio/mechanisms/", "studio/finger.py", "studio/grasp/",
-        "studio/design.py", "studio/planar.py", "studio/sensors.py", "studio/sensing.py", "studio/firmware.py")
+        "studio/design.py", "studio/design_fields.py", "studio/design_provenance.py", "studio/planar.py",
+        "studio/sensors.py", "studio/sensing.py", "studio/firmware.py")
 FORBIDDEN_FOR_PURE = ("studio.sim", "studio.server", "studio.cli", "studio.commands", "studio.session")
 
 
