@@ -17,14 +17,16 @@ from typing import Any
 
 import numpy as np
 
-from studio.design import GripperDesign
+from objects.library import get_object
+from studio.design import GripperDesign, design_from_mapping
 from studio.engine import Runner
+from studio.errors import SimulationError
 from studio.sensing import LINKS, OUTCOMES, EstimatorParams, EstimatorRun, run_estimator
 from studio.sensors import HallEncoder
 from studio.sim.compare import Cell
 from studio.sim.signals import estimator_for, signals_from_trajectory, trajectory_design
 from studio.sim.trajectory import Trajectory
-from studio.sim.trial import CONTACT_FORCE_N
+from studio.sim.trial import CONTACT_FORCE_N, run_trial
 
 #: The simulator's outcome as the estimator's class (outcomes not listed are not scored).
 TRUTH_CLASS: dict[str, str] = {
@@ -220,11 +222,6 @@ def _num(v: float) -> float | None:
 
 def simulate_cell(cell: Cell) -> Trajectory | str:
     """One library trial (a worker's job): its trajectory, or the simulator's error as text."""
-    from objects.library import get_object
-    from studio.design import design_from_mapping
-    from studio.errors import SimulationError
-    from studio.sim.trial import run_trial
-
     try:
         return run_trial(design_from_mapping(cell.design), get_object(cell.object_name), cell.trial,
                          mechanism=cell.mechanism, seed=cell.seed, approach=cell.approach)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import reprlib
+
 
 class StudioError(Exception):
     """Root of every error the studio raises on purpose (the CLI turns these into exit code 2)."""
@@ -51,8 +53,6 @@ def quote(value: object, limit: int = QUOTE_LIMIT) -> str:
     Safe on any input: a 50 MB list, a 400-digit integer or a list nested 1,000 deep is quoted
     by its first characters, never echoed whole and never recursed into without bound.
     """
-    import reprlib
-
     r = reprlib.Repr()
     r.maxlevel, r.maxlist, r.maxtuple, r.maxdict, r.maxset = 3, 4, 4, 4, 4
     r.maxstring, r.maxother, r.maxlong = limit, limit, limit

@@ -6,8 +6,10 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from objects.library import object_names
 from studio.cli import UsageError, add_design_options, add_json_option, design_from_args, emit, output_path, seed_value
-from studio.design import MECHANISMS
+from studio.commands.batch import progress_bar
+from studio.design import MECHANISMS, write_atomic
 from studio.errors import quote
 from studio.files import prepare_output_dir
 from studio.sim.trajectory import ENGINES
@@ -56,8 +58,6 @@ def _names(text: str, allowed: list[str], what: str) -> list[str]:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from objects.library import object_names
-    from studio.commands.batch import progress_bar
     from studio.sim.compare import compare
 
     design = design_from_args(args)
@@ -85,8 +85,6 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _cross_check(args: argparse.Namespace, design: Any, objects: list[str], mechanisms: list[str]) -> int:
-    from studio.commands.batch import progress_bar
-    from studio.design import write_atomic
     from studio.sim.crosscheck import cross_check
 
     if args.trial not in ("close", "lift"):

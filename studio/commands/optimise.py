@@ -10,6 +10,7 @@ from typing import Any
 
 from studio.cli import add_design_options, add_json_option, design_from_args, emit, output_path, seed_value
 from studio.commands.batch import add_runner_options, progress_bar, runner_from_args
+from studio.design import save_design
 from studio.files import prepare_output_dir, write_atomic
 from studio.optimise import (
     PAPER_ITERATIONS,
@@ -76,7 +77,6 @@ def _optimise(args: argparse.Namespace) -> int:
                                         progress=lambda d, t: update(d, t))
             write_atomic(out / "tuning.csv", tuning.table_csv())
             write_atomic(out / "tuning.json", json.dumps(tuning.to_dict(), indent=2, default=str) + "\n")
-            from studio.design import save_design
 
             paths["tuned_design"] = save_design(tuning.best_design, out / "tuned_design.toml")
     data: dict[str, Any] = {"anneal": result.to_dict(), "pool": analysis.to_dict(),

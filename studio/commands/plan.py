@@ -8,9 +8,11 @@ import sys
 import time
 from typing import Any
 
+from objects.library import get_object, object_names
 from studio.cli import UsageError, add_design_options, add_json_option, design_from_args, emit, output_path, seed_value
 from studio.commands.progress import progress_bar
 from studio.files import prepare_output_file
+from studio.grasp.pool import PAPER_POOL_SIZE, build_pool
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -38,8 +40,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _object_names(spec: str) -> list[str]:
-    from objects.library import get_object, object_names
-
     if spec.strip() == "all":
         return object_names()
     names = [n.strip() for n in spec.split(",") if n.strip()]
@@ -51,8 +51,6 @@ def _object_names(spec: str) -> list[str]:
 
 
 def _plan(args: argparse.Namespace) -> int:
-    from studio.grasp.pool import build_pool
-
     if args.per_object is not None and args.per_object < 1:
         raise UsageError(f"--per-object {args.per_object}: must be at least 1")
     if args.check_sim < 0:
@@ -64,15 +62,11 @@ def _plan(args: argparse.Namespace) -> int:
         design = design.replace(mechanism=args.mechanism)
     names = _object_names(args.objects)
     if args.per_object is None:  # the paper's pool shared over the library, whichever objects are planned
-        from objects.library import object_names
-        from studio.grasp.pool import PAPER_POOL_SIZE
-
         args.per_object = math.ceil(PAPER_POOL_SIZE / len(object_names()))
     start = time.perf_counter()
     with progress_bar("planning", sys.stderr.isatty() and not args.json, transient=True) as progress:
         targets: list[Any] = list(names)
         if args.lying:
-            from objects.library import get_object
             from studio.sim.layout import placed_object  # numpy only: the trial's placement rule
 
             targets = [placed_object(get_object(n)) for n in names]

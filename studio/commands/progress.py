@@ -6,6 +6,9 @@ import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
 
 @contextmanager
 def progress_bar(label: str, enabled: bool = True, *, transient: bool = False,
@@ -22,8 +25,6 @@ def progress_bar(label: str, enabled: bool = True, *, transient: bool = False,
         yield lambda done, total, **fields: None
         return
     # rich is loaded only when a bar is shown, so `studio --help` and --json runs do not pay for it
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     amount = MofNCompleteColumn() if counts else TextColumn("{task.percentage:>3.0f}%")
     bar = Progress(TextColumn("{task.description}"), BarColumn(), amount, TimeElapsedColumn(),

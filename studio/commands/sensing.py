@@ -5,8 +5,11 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from objects.library import get_object
+from studio.batch import resolve_objects
 from studio.cli import UsageError, add_design_options, add_json_option, design_from_args, emit
 from studio.design import MECHANISMS
+from studio.engine import make_runner
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -31,15 +34,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _sensing(args: argparse.Namespace) -> int:
-    from studio.batch import resolve_objects
     from studio.detection import run_trials, score_trial, summarise, sweep_sensors
-    from studio.engine import make_runner
 
     if args.seeds < 1:
         raise UsageError(f"--seeds {args.seeds} is not allowed; allowed: 1 or more")
     design = design_from_args(args)
     objects = resolve_objects([o.strip() for o in args.objects.split(",") if o.strip()])
-    from objects.library import get_object
 
     for name in objects:
         get_object(name)  # an unknown name fails here, before any simulation

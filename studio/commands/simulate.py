@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import Any
 
-from objects.importer import UNITS_TO_MM
+from objects.importer import UNITS_TO_MM, import_mesh
+from objects.library import get_object
 from studio.cli import add_design_options, add_json_option, design_from_args, emit, output_path, seed_value
 from studio.commands.progress import progress_bar
-from studio.design import MECHANISMS
+from studio.design import MECHANISMS, apply_overrides, load_design
+from studio.errors import SimulationError
 from studio.files import prepare_output_file
 from studio.sim.trajectory import ENGINES
 
@@ -50,10 +53,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def object_from_args(args: argparse.Namespace) -> Any:
     """The library object named by --object, or the --mesh file imported (ObjectError if bad)."""
     if getattr(args, "mesh", None):
-        from objects.importer import import_mesh
-
         return import_mesh(args.mesh, mass_g=args.mass_g, units=getattr(args, "units", "auto")).object
-    from objects.library import get_object
 
     return get_object(args.object)
 
@@ -90,10 +90,6 @@ def _simulate(args: argparse.Namespace) -> int:
 
 def _simulate_grasps(args: argparse.Namespace) -> int:
     """--grasp POOL.npz:K|all: one trial per planned grasp, from the planned pose."""
-    from pathlib import Path
-
-    from studio.design import apply_overrides, load_design
-    from studio.errors import SimulationError
     from studio.sim.grasp_start import GraspStart, parse_grasp_spec
     from studio.sim.trial import run_trial
 

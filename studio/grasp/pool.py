@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from objects.library import get_object
 from studio.design import GripperDesign, write_atomic
 from studio.errors import GraspError
 from studio.grasp.planner import Grasp, object_name, plan_grasps
@@ -242,7 +243,5 @@ def build_pool(design: GripperDesign, objects: Sequence[Any], per_object: int = 
 
 def _resolve(obj: Any) -> Any:
     if isinstance(obj, str):
-        from objects.library import get_object
-
         return get_object(obj)
     return obj

@@ -12,9 +12,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from objects.library import get_object, get_spec, object_names
 from studio.design import GripperDesign
 from studio.engine import InProcessRunner, Runner
 from studio.errors import StudioError
+from studio.grasp.planner import plan_grasps
+from studio.grasp.quality import pool_quality
 from studio.mechanism import FingerMechanism
 
 
@@ -139,9 +142,6 @@ def contact_lag_mm(mech: FingerMechanism, q_history_rad: np.ndarray, free_mask: 
 
 def plan_object(task: PoolTask) -> ObjectPool:
     """Plan one object's grasps for a candidate design (pure: the same task gives the same pool)."""
-    from objects.library import get_object
-    from studio.grasp.planner import plan_grasps
-
     t0 = time.perf_counter()
     design = GripperDesign(**task.fields)
     rejected: Counter[str] = Counter()
@@ -178,8 +178,6 @@ def plan_object(task: PoolTask) -> ObjectPool:
 
 def resolve_object_names(objects: Sequence[str] | str) -> tuple[str, ...]:
     """"all" (or ["all"]) -> the library's 18 names; other names are checked against the library."""
-    from objects.library import get_spec, object_names
-
     if isinstance(objects, str):
         objects = [objects] if objects == "all" else [o.strip() for o in objects.split(",") if o.strip()]
     names = list(objects)
@@ -239,7 +237,6 @@ class GraspPoolObjective:
         ordered = [by_name[n] for n in self.objects]
         for r in ordered:
             self._cost[r.object_name] = r.seconds
-        from studio.grasp.quality import pool_quality
 
         q = 0.0
         reasons: Counter[str] = Counter()

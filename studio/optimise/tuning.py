@@ -13,7 +13,7 @@ from typing import Any
 
 from studio.design import GripperDesign
 from studio.engine import Runner
-from studio.errors import JobCancelledError
+from studio.errors import DesignError, JobCancelledError
 from studio.mechanism import FingerMechanism
 from studio.optimise.objective import CONTACT_CLASSES, GraspPoolObjective, ObjectPool, PoolTask, runner_or_local
 
@@ -118,8 +118,6 @@ def tune_mechanism(
     Raises:
         JobCancelledError: `cancel` returned True.
     """
-    from studio.errors import DesignError
-
     t0 = time.perf_counter()
     grid = dict(grid or DEFAULT_TUNING_GRID)
     names = list(grid)

@@ -16,9 +16,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from studio.design import MECHANISMS, GripperDesign, write_atomic
+from objects.library import get_object
+from studio.design import MECHANISMS, GripperDesign, design_from_mapping, write_atomic
+from studio.engine import make_runner
 from studio.errors import SimulationError, StudioError
 from studio.sim.outcome import OUTCOME_CLASSES
+from studio.sim.trial import run_trial
 
 COLUMNS = ("object", "mass_g", "mechanism", "engine", "trial", "approach", "seed", "outcome", "reason",
            "first_contact", "squeeze_n_finger_0", "squeeze_n_finger_1", "approach_displacement_mm",
@@ -45,10 +48,6 @@ class Cell:
 
 def run_cell(cell: Cell) -> dict[str, Any]:
     """Run one trial and return its table row (a SimulationError becomes the row's error)."""
-    from objects.library import get_object
-    from studio.design import design_from_mapping
-    from studio.sim.trial import run_trial
-
     design = design_from_mapping(cell.design)
     obj = get_object(cell.object_name)
     row: dict[str, Any] = {"object": cell.object_name, "mass_g": obj.mass_g, "mechanism": cell.mechanism,
@@ -186,8 +185,6 @@ def compare(design: GripperDesign, objects: Sequence[str], mechanisms: Sequence[
         engine: "pybullet" or "mujoco" (`studio.sim.crosscheck` runs both).
         progress: `progress(done, total)` after each cell.
     """
-    from studio.engine import make_runner
-
     bad = [m for m in mechanisms if m not in MECHANISMS]
     if bad:
         raise StudioError(f"mechanism {bad[0]!r} is unknown; choose from: {', '.join(MECHANISMS)}")

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from studio.design import MECHANISMS, GripperDesign
+from studio.engine import make_runner
 from studio.errors import StudioError
 from studio.sim.compare import Cell, run_cell
 
@@ -97,8 +98,6 @@ def cross_check(design: GripperDesign, objects: Sequence[str], mechanisms: Seque
     Raises:
         StudioError: an unknown mechanism, or a trial MuJoCo does not run (pick_place).
     """
-    from studio.engine import make_runner
-
     bad = [m for m in mechanisms if m not in MECHANISMS]
     if bad:
         raise StudioError(f"mechanism {bad[0]!r} is unknown; choose from: {', '.join(MECHANISMS)}")

@@ -19,10 +19,15 @@ from typing import Any
 
 import numpy as np
 
+from objects.library import get_object
 from studio.design import GripperDesign, design_from_mapping
 from studio.errors import SimulationError, StudioError
+from studio.grasp.pool import GraspPool
+from studio.sim import world as pbw
 from studio.sim.layout import start_layout
+from studio.sim.planner_check import gripper_pose, start_refusal
 from studio.sim.trajectory import Trajectory
+from studio.sim.trial import Scene
 
 
 class GraspSpecError(StudioError):
@@ -62,8 +67,6 @@ class GraspStart:
 
     def obj(self) -> Any:
         """The library object the pool planned on, posed as it was planned (laid on its side if so)."""
-        from objects.library import get_object
-
         obj = get_object(self.object_name)
         return obj.laid_on_side() if self.object_pose == "on_side" else obj
 
@@ -71,10 +74,6 @@ class GraspStart:
               time_step_s: float | None = None, solver_iterations: int | None = None) -> Any:
         """The Scene with the gripper at the planned pose; refused (SimulationError) if it starts in the table
         or the object."""
-        from studio.sim import world as pbw
-        from studio.sim.planner_check import gripper_pose, start_refusal
-        from studio.sim.trial import Scene
-
         layout = start_layout(design, obj, rng=None, approach="planned")
         scene = Scene(design, obj, mechanism=mechanism, seed=seed,
                       gripper_pose=gripper_pose(layout, self.object_T_gripper_mm), jitter=False, approach="planned",
@@ -98,8 +97,6 @@ class GraspStart:
 
 def parse_grasp_spec(spec: str) -> tuple[Any, list[int], str]:
     """'POOL.npz:K' or 'POOL.npz:all' -> (the loaded GraspPool, grasp indices, the pool's path)."""
-    from studio.grasp.pool import GraspPool
-
     path, sep, which = spec.rpartition(":")
     if not sep or not path:
         raise GraspSpecError(f"--grasp {spec!r}: expected POOL.npz:K (a grasp index) or POOL.npz:all")

@@ -14,9 +14,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 from studio.design import GripperDesign
 from studio.errors import SimulationError
+from studio.grasp.closing import ClosingModel, link_rectangles
+from studio.grasp.planner import link_outline_points
 
 #: Gripper pointing down: its +z (finger direction) along world -z, its x along world x.
 DOWN_WXYZ = (0.0, 1.0, 0.0, 0.0)
@@ -85,8 +88,6 @@ def thin_hull(points: np.ndarray, max_vertices: int) -> tuple[np.ndarray, float]
     Bullet's convex-convex tests cost in proportion to the hull's vertices; a library bottle's
     body has 1536, and 256 of them change the surface by a fraction of a millimetre.
     """
-    from scipy.spatial import ConvexHull, QhullError
-
     try:
         v = points[ConvexHull(points).vertices]
     except QhullError:
@@ -124,9 +125,6 @@ def placed_object(obj: Any) -> Any:
 def open_finger_profile_mm(design: GripperDesign) -> tuple[np.ndarray, float]:
     """Finger 0's inner face on the open stops as a polyline (depth below the palm face, |x| from the
     centre) [mm], knuckle first, and the open fingers' deepest point (their lowest, pointing down)."""
-    from studio.grasp.closing import ClosingModel, link_rectangles
-    from studio.grasp.planner import link_outline_points
-
     model = ClosingModel.from_design(design)
     q_open = np.broadcast_to(model.path_q_rad[0], (2, 2))
     rects = link_rectangles(model, q_open)[0]  # finger 0: (2 links, 4 corners, 2)

@@ -19,6 +19,7 @@ diverged, and objects on which the planner found no grasp.
 from __future__ import annotations
 
 import math
+import time
 import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -27,6 +28,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from objects.library import get_object
 from studio.design import GripperDesign
 from studio.errors import SimulationError
 from studio.grasp.planner import Grasp, object_name, plan_grasps
@@ -372,10 +374,6 @@ def check_planner(design: GripperDesign, objects: Sequence[Any], *, grasps_per_o
         planned_per_object: grasps planned per object to sample from (the pool's --per-object).
         approach: the simulation's placement rule ("top": elongated objects laid on their side).
     """
-    import time
-
-    from objects.library import get_object
-
     if grasps_per_object < 1:
         raise SimulationError(f"grasps_per_object={grasps_per_object} must be at least 1")
     mech = mechanism or design.mechanism

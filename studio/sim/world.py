@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
 from cad.urdf import cached_urdf_package
@@ -314,8 +315,6 @@ class World:
 
 def _hull_faces(points: np.ndarray) -> np.ndarray:
     """Triangles of the convex hull of a point set (pybullet hulls each OBJ object anyway)."""
-    from scipy.spatial import ConvexHull
-
     try:
         return np.asarray(ConvexHull(points).simplices)
     except Exception as exc:  # qhull: flat or degenerate piece
