@@ -211,15 +211,14 @@ def _face_normal_in_patch_cone(normals: np.ndarray, seg: np.ndarray, member: np.
     return (lo <= CONE_SLACK_RAD) & (hi >= -CONE_SLACK_RAD)
 
 
-def _close_finger0(m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.ndarray, num: int):
-    """Close finger 0 against every candidate's points (flat arrays, seg = candidate index)."""
-    h, L1, L2 = m.half_thickness_mm, m.proximal_mm, m.distal_mm
-    j1 = np.array([m.base_x_mm, m.knuckle_mm])
+def _proximal_entry(m: ClosingModel, pts: np.ndarray, seg: np.ndarray,
+                    num: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Phase A, proximal: each point's entry angle (closed form), each candidate's first one, and
+    the path parameter s at which the proximal meets it (inverted through the monotone path q1(s))."""
+    h, L1 = m.half_thickness_mm, m.proximal_mm
     path = m.path_q_rad
     K = len(path)
-    rx, rz = pts[:, 0] - j1[0], pts[:, 1] - j1[1]
-
-    # phase A, proximal: closed-form entry angle, inverted through the (monotone) path q1(s)
+    rx, rz = pts[:, 0] - m.base_x_mm, pts[:, 1] - m.knuckle_mm
     phi_e = _entry_angle(rx, rz, np.full(len(pts), path[0, 0]), L1, h) + path[0, 0]
     phi_p = _segment_min(phi_e, seg, num)
     q1_path = path[:, 0]
@@ -230,8 +229,23 @@ def _close_finger0(m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.nd
     frac = np.where(dq > 1e-15, (phi_p - q1_path[k_hi - 1]) / np.where(dq > 1e-15, dq, 1.0), 1.0)
     s_p = np.where(reached & np.isfinite(phi_p), k_hi - 1 + np.clip(frac, 0.0, 1.0), np.inf)
     s_p = np.where(np.isfinite(phi_p) & (phi_p <= q1_path[0] + 1e-12), 0.0, s_p)
+    return phi_e, phi_p, s_p
 
-    # phase A, distal: test on the sampled path, then bisect inside the first hit interval
+
+def _distal_hits(m: ClosingModel, pts: np.ndarray, s_pt: np.ndarray, sel: np.ndarray) -> np.ndarray:
+    """Whether points `sel` are inside the distal link at path parameters `s_pt` (one per point)."""
+    q = m.path_at(s_pt)
+    jj = _distal_joint(m, q)
+    return _inside(pts[sel, 0] - jj[:, 0], pts[sel, 1] - jj[:, 1], q[:, 0] + q[:, 1], m.distal_mm,
+                   m.half_thickness_mm)
+
+
+def _distal_entry(m: ClosingModel, pts: np.ndarray, seg: np.ndarray, num: int, s_p: np.ndarray) -> np.ndarray:
+    """Phase A, distal: the path parameter at which the distal first meets each candidate; tested on
+    the sampled path, then bisected inside the first hit interval where it can precede the proximal."""
+    h, L2 = m.half_thickness_mm, m.distal_mm
+    path = m.path_q_rad
+    K = len(path)
     phi2 = path[:, 0] + path[:, 1]
     j2 = _distal_joint(m, path)
     # along = p·d - j2·d and across = p·n - j2·n for every point and sample, as two small matmuls
@@ -255,12 +269,6 @@ def _close_finger0(m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.nd
     # refine only where the distal's first-hit interval can precede the proximal's contact: bisect
     # the entry of each point that is first inside at that step (the others enter later)
     need = (k_d < K) & (k_d > 0) & (k_d - 1.0 < s_p)
-
-    def distal_hits(s_pt, sel):
-        q = m.path_at(s_pt)
-        jj = _distal_joint(m, q)
-        return _inside(pts[sel, 0] - jj[:, 0], pts[sel, 1] - jj[:, 1], q[:, 0] + q[:, 1], L2, h)
-
     s_pt_entry = np.full(len(pts), np.inf)
     sel = np.flatnonzero(need[seg] & (first_k == k_d[seg]))
     if len(sel):
@@ -268,98 +276,125 @@ def _close_finger0(m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.nd
         hi = first_k[sel].astype(float)
         for _ in range(_BISECTION_STEPS):
             mid = 0.5 * (lo + hi)
-            hit = distal_hits(mid, sel)
+            hit = _distal_hits(m, pts, mid, sel)
             hi = np.where(hit, mid, hi)
             lo = np.where(hit, lo, mid)
         s_pt_entry[sel] = hi
         s_d = np.where(need, _segment_min(s_pt_entry, seg, num), s_d)
+    return s_d
 
-    prox_first = np.isfinite(s_p) & (s_p <= s_d)
-    dist_first = np.isfinite(s_d) & ~prox_first
-    s_event = np.where(prox_first, s_p, np.where(dist_first, s_d, K - 1.0))
-    q_event = m.path_at(s_event)
 
-    mask = np.zeros((num, 2), dtype=bool)
-    cpoint = np.zeros((num, 2, 2))
-    cnormal = np.zeros((num, 2, 2))
-    calong = np.zeros((num, 2))
-    cq = np.zeros((num, 2, 2))
-    q_final = q_event.copy()
+class _Contacts:
+    """Finger 0's contacts per candidate and link (0 proximal, 1 distal), filled phase by phase."""
 
-    # proximal contact patch (points entering within PATCH_TOL_MM of the first)
-    r1 = np.hypot(rx, rz)
+    def __init__(self, num: int, num_points: int) -> None:
+        self.mask = np.zeros((num, 2), dtype=bool)
+        self.point = np.zeros((num, 2, 2))
+        self.normal = np.zeros((num, 2, 2))
+        self.along = np.zeros((num, 2))
+        self.q = np.zeros((num, 2, 2))
+        self.coherence = np.zeros((num, 2))
+        #: which object points make each link's patch (for the face-normal cone test)
+        self.members = [np.zeros(num_points, dtype=bool), np.zeros(num_points, dtype=bool)]
+
+
+def _proximal_contact(c: _Contacts, m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.ndarray,
+                      phi_e: np.ndarray, phi_p: np.ndarray, prox_first: np.ndarray, q_event: np.ndarray) -> None:
+    """The proximal contact patch (points entering within PATCH_TOL_MM of the first)."""
+    num = len(prox_first)
+    j1 = np.array([m.base_x_mm, m.knuckle_mm])
+    r1 = np.hypot(pts[:, 0] - j1[0], pts[:, 1] - j1[1])
     member = prox_first[seg] & (phi_e <= phi_p[seg] + PATCH_TOL_MM / np.maximum(r1, 1.0))
-    member_prox = member
+    c.members[0] = member
     p, n, coh = _patch(pts, nrm, seg, member, num)
-    coherence = np.zeros((num, 2))
-    coherence[:, 0] = coh
-    mask[:, 0] = prox_first
-    cpoint[:, 0], cnormal[:, 0] = p, n
+    c.coherence[:, 0] = coh
+    c.mask[:, 0] = prox_first
+    c.point[:, 0], c.normal[:, 0] = p, n
     d1 = np.stack([np.sin(q_event[:, 0]), np.cos(q_event[:, 0])], axis=1)
-    calong[:, 0] = np.einsum("ci,ci->c", p - j1, d1)
-    cq[:, 0] = q_event
+    c.along[:, 0] = np.einsum("ci,ci->c", p - j1, d1)
+    c.q[:, 0] = q_event
 
-    # distal-first contact patch at the bisection's upper end
+
+def _distal_first_contact(c: _Contacts, m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.ndarray,
+                          s_d: np.ndarray, dist_first: np.ndarray, q_event: np.ndarray) -> None:
+    """The distal-first contact patch, at the bisection's upper end."""
+    num = len(dist_first)
     member = np.zeros(len(pts), dtype=bool)
     sel = np.flatnonzero(dist_first[seg])
-    member[sel] = distal_hits(s_d[seg[sel]], sel)
-    member_dist = member
+    member[sel] = _distal_hits(m, pts, s_d[seg[sel]], sel)
+    c.members[1] = member
     p, n, coh = _patch(pts, nrm, seg, member, num)
-    coherence[:, 1] = np.where(dist_first, coh, 0.0)
-    mask[:, 1] = dist_first
-    cpoint[:, 1] = np.where(dist_first[:, None], p, 0.0)
-    cnormal[:, 1] = np.where(dist_first[:, None], n, 0.0)
+    c.coherence[:, 1] = np.where(dist_first, coh, 0.0)
+    c.mask[:, 1] = dist_first
+    c.point[:, 1] = np.where(dist_first[:, None], p, 0.0)
+    c.normal[:, 1] = np.where(dist_first[:, None], n, 0.0)
     j2e = _distal_joint(m, q_event)
     phi2e = q_event[:, 0] + q_event[:, 1]
     d2 = np.stack([np.sin(phi2e), np.cos(phi2e)], axis=1)
-    calong[:, 1] = np.where(dist_first, np.einsum("ci,ci->c", p - j2e, d2), 0.0)
-    cq[:, 1] = np.where(dist_first[:, None], q_event, 0.0)
+    c.along[:, 1] = np.where(dist_first, np.einsum("ci,ci->c", p - j2e, d2), 0.0)
+    c.q[:, 1] = np.where(dist_first[:, None], q_event, 0.0)
 
-    # phase B: proximal held, the distal turns about the fixed distal joint
+
+def _phase_b(c: _Contacts, m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.ndarray,
+             prox_first: np.ndarray, q_event: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Phase B: the proximal held, the distal turns about the fixed distal joint. Returns the distal
+    angle it stops at and whether it met the object."""
+    num = len(prox_first)
+    j2e = _distal_joint(m, q_event)
+    phi2e = q_event[:, 0] + q_event[:, 1]
     q2_end = np.maximum(m.reach_q2(q_event[:, 0]), q_event[:, 1])
     span = q2_end - q_event[:, 1]
     rel_x = pts[:, 0] - j2e[seg, 0]
     rel_z = pts[:, 1] - j2e[seg, 1]
-    d_e = _entry_angle(rel_x, rel_z, phi2e[seg], L2, h)
+    d_e = _entry_angle(rel_x, rel_z, phi2e[seg], m.distal_mm, m.half_thickness_mm)
     d_e = np.where(prox_first[seg] & (d_e <= span[seg] + 1e-12), d_e, np.inf)
     d_min = _segment_min(d_e, seg, num)
     b_hit = prox_first & np.isfinite(d_min)
     q2_b = np.where(b_hit, q_event[:, 1] + np.where(b_hit, d_min, 0.0), q2_end)
     r2 = np.hypot(rel_x, rel_z)
     member = b_hit[seg] & (d_e <= d_min[seg] + PATCH_TOL_MM / np.maximum(r2, 1.0))
-    member_dist = member_dist | member  # a candidate's distal touches first or in phase B, never both
+    c.members[1] = c.members[1] | member  # a candidate's distal touches first or in phase B, never both
     p, n, coh = _patch(pts, nrm, seg, member, num)
-    coherence[:, 1] = np.where(b_hit, coh, coherence[:, 1])
+    c.coherence[:, 1] = np.where(b_hit, coh, c.coherence[:, 1])
     phi2c = q_event[:, 0] + q2_b
     d2c = np.stack([np.sin(phi2c), np.cos(phi2c)], axis=1)
-    mask[:, 1] |= b_hit
-    cpoint[:, 1] = np.where(b_hit[:, None], p, cpoint[:, 1])
-    cnormal[:, 1] = np.where(b_hit[:, None], n, cnormal[:, 1])
-    calong[:, 1] = np.where(b_hit, np.einsum("ci,ci->c", p - j2e, d2c), calong[:, 1])
+    c.mask[:, 1] |= b_hit
+    c.point[:, 1] = np.where(b_hit[:, None], p, c.point[:, 1])
+    c.normal[:, 1] = np.where(b_hit[:, None], n, c.normal[:, 1])
+    c.along[:, 1] = np.where(b_hit, np.einsum("ci,ci->c", p - j2e, d2c), c.along[:, 1])
     qb = np.stack([q_event[:, 0], q2_b], axis=1)
-    cq[:, 1] = np.where(b_hit[:, None], qb, cq[:, 1])
-    q_final = np.where(prox_first[:, None], qb, q_final)
+    c.q[:, 1] = np.where(b_hit[:, None], qb, c.q[:, 1])
+    return q2_b, b_hit
 
-    # A contact on a link's flat inner face pushes along that face's normal, whatever the object's
-    # shape there (an object's corner against the face has no normal of its own); where the link's
-    # far corner meets a smooth stretch of the outline, the outline's normal sets the direction.
-    # Near the far end (END_ZONE_MM) the face normal is kept only when it lies within the spread
-    # of the patch's outline normals (an object corner, or the outline tangent to the face).
-    lengths = np.array([L1, L2])
-    phi_c = np.stack([cq[:, 0, 0], cq[:, 1, 0] + cq[:, 1, 1]], axis=1)  # link angles at contact
+
+def _face_normals(c: _Contacts, m: ClosingModel, nrm: np.ndarray, seg: np.ndarray) -> np.ndarray:
+    """The contact normals after the link-face rule.
+
+    A contact on a link's flat inner face pushes along that face's normal, whatever the object's
+    shape there (an object's corner against the face has no normal of its own); where the link's
+    far corner meets a smooth stretch of the outline, the outline's normal sets the direction.
+    Near the far end (END_ZONE_MM) the face normal is kept only when it lies within the spread
+    of the patch's outline normals (an object corner, or the outline tangent to the face).
+    """
+    num = len(c.mask)
+    lengths = np.array([m.proximal_mm, m.distal_mm])
+    phi_c = np.stack([c.q[:, 0, 0], c.q[:, 1, 0] + c.q[:, 1, 1]], axis=1)  # link angles at contact
     face_n = np.stack([np.cos(phi_c), -np.sin(phi_c)], axis=-1)
-    on_face = (calong > PATCH_TOL_MM) & (calong < lengths[None, :] - END_ZONE_MM)
-    near_end = (calong >= lengths[None, :] - END_ZONE_MM) & (calong < lengths[None, :] - PATCH_TOL_MM)
+    on_face = (c.along > PATCH_TOL_MM) & (c.along < lengths[None, :] - END_ZONE_MM)
+    near_end = (c.along >= lengths[None, :] - END_ZONE_MM) & (c.along < lengths[None, :] - PATCH_TOL_MM)
     in_cone = np.stack([_face_normal_in_patch_cone(nrm, seg, mb, face_n[:, k], num)
-                        for k, mb in enumerate((member_prox, member_dist))], axis=1)
+                        for k, mb in enumerate(c.members)], axis=1)
     # a patch whose outline normals cancel (both faces of a thin wall, a sharp edge) has no
     # direction of its own: the face pushes along its normal there too
-    incoherent = coherence < MIN_PATCH_COHERENCE
-    cnormal = np.where((mask & (on_face | (near_end & in_cone) | incoherent))[..., None], face_n, cnormal)
+    incoherent = c.coherence < MIN_PATCH_COHERENCE
+    return np.where((c.mask & (on_face | (near_end & in_cone) | incoherent))[..., None], face_n, c.normal)
 
-    end = np.where(prox_first, np.where(b_hit, 1, 3), np.where(dist_first, 2, 0))
 
-    # joint history: the free path up to the event, then phase B (proximal held)
+def _joint_history(path: np.ndarray, s_event: np.ndarray, q_event: np.ndarray, q_final: np.ndarray,
+                   prox_first: np.ndarray, q2_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The joint history: the free path up to the event, then phase B (proximal held); and which
+    samples are on the free path."""
+    num, K = len(s_event), len(path)
     ks = np.arange(K)
     free_part = np.where((ks[None, :] < s_event[:, None])[..., None], path[None, :, :], q_event[:, None, :])
     free_mask = ks[None, :] < s_event[:, None]
@@ -371,7 +406,28 @@ def _close_finger0(m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.nd
                                 q_event[:, None, 1])
     history = np.concatenate([free_part, q_event[:, None, :], phase_b], axis=1)
     hist_free = np.concatenate([free_mask, np.zeros((num, 1 + NUM_PHASE_B_SAMPLES), dtype=bool)], axis=1)
-    return q_final, mask, cpoint, cnormal, calong, cq, end, history, hist_free
+    return history, hist_free
+
+
+def _close_finger0(m: ClosingModel, pts: np.ndarray, nrm: np.ndarray, seg: np.ndarray, num: int):
+    """Close finger 0 against every candidate's points (flat arrays, seg = candidate index)."""
+    K = len(m.path_q_rad)
+    phi_e, phi_p, s_p = _proximal_entry(m, pts, seg, num)
+    s_d = _distal_entry(m, pts, seg, num, s_p)
+    prox_first = np.isfinite(s_p) & (s_p <= s_d)
+    dist_first = np.isfinite(s_d) & ~prox_first
+    s_event = np.where(prox_first, s_p, np.where(dist_first, s_d, K - 1.0))
+    q_event = m.path_at(s_event)
+
+    c = _Contacts(num, len(pts))
+    _proximal_contact(c, m, pts, nrm, seg, phi_e, phi_p, prox_first, q_event)
+    _distal_first_contact(c, m, pts, nrm, seg, s_d, dist_first, q_event)
+    q2_b, b_hit = _phase_b(c, m, pts, nrm, seg, prox_first, q_event)
+    q_final = np.where(prox_first[:, None], np.stack([q_event[:, 0], q2_b], axis=1), q_event)
+    cnormal = _face_normals(c, m, nrm, seg)
+    end = np.where(prox_first, np.where(b_hit, 1, 3), np.where(dist_first, 2, 0))
+    history, hist_free = _joint_history(m.path_q_rad, s_event, q_event, q_final, prox_first, q2_b)
+    return q_final, c.mask, c.point, cnormal, c.along, c.q, end, history, hist_free
 
 
 def _initial_overlap(m: ClosingModel, pts: np.ndarray, seg: np.ndarray, num: int) -> np.ndarray:

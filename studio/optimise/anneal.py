@@ -242,62 +242,79 @@ def anneal(
     if objective is None:
         objective = GraspPoolObjective(objects, per_object=per_object, seed=seed)
     specs = optimisable_fields()
-    names = tuple(s.name for s in specs)
+    scorer = _Scorer(objective, base, tuple(s.name for s in specs), runner, cancel)
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5A]))
-
-    def check() -> None:
-        if cancel is not None and cancel():
-            raise JobCancelledError("optimisation cancelled")
-
-    cache: dict[tuple[float, ...], CandidateScore] = {}
-    totals: Counter[str] = Counter()
-
-    def evaluate(x: tuple[float, ...]) -> tuple[CandidateScore, bool]:
-        if x in cache:
-            return cache[x], True
-        check()
-        score = score_design(objective, base.replace(**dict(zip(names, x, strict=True))), runner, check)
-        cache[x] = score
-        totals.update(score.reasons)
-        return score, False
-
     try:
-        x0 = tuple(snap_to_step((s.lo + s.hi) / 2, s) for s in specs)  # type: ignore[operator]
-        s0, _ = evaluate(x0)
-        current, q_cur = x0, s0.quality
-        best, q_best = x0, s0.quality
-        history = [AnnealStep(0, iterations, x0, s0.quality, True, schedule.temperature(0, max(iterations, 1)),
-                              1.0, x0, q_cur, best, q_best, s0.num_grasps, s0.num_force_closure,
-                              dict(s0.reasons), False)]
-        if progress is not None:
-            progress(history[0])
-        for k in range(iterations):
-            temperature = schedule.temperature(k, iterations)
-            normals = rng.standard_normal(len(specs))
-            u = float(rng.random())
-            x = propose(current, specs, schedule.step_ratio(temperature), normals)
-            score, cached = evaluate(x)
-            p = acceptance_probability(q_cur, score.quality, temperature, q_best)
-            accepted = u < p
-            if accepted:
-                current, q_cur = x, score.quality
-            if score.quality > q_best:
-                best, q_best = x, score.quality
-            step = AnnealStep(k + 1, iterations, x, score.quality, accepted, temperature, p, current, q_cur,
-                              best, q_best, score.num_grasps, score.num_force_closure, dict(score.reasons), cached)
-            history.append(step)
-            if progress is not None:
-                progress(step)
+        history = _chain(scorer, specs, iterations, schedule, rng, progress)
     finally:
         if own_runner:
             runner.close()
+    seed_step, last = history[0], history[-1]
     return AnnealResult(
-        fields=names, seed_design=base.replace(**dict(zip(names, x0, strict=True))),
-        best_design=base.replace(**dict(zip(names, best, strict=True))), best_quality=q_best,
-        seed_quality=s0.quality, history=tuple(history), seed=seed, iterations=iterations, schedule=schedule,
-        objective=objective.describe(), num_evaluations=len(cache), reason_totals=dict(totals),
-        seconds=time.perf_counter() - t0, runner=runner.description,
+        fields=scorer.names, seed_design=scorer.design(seed_step.candidate_mm),
+        best_design=scorer.design(last.best_mm), best_quality=last.best_quality,
+        seed_quality=seed_step.quality, history=tuple(history), seed=seed, iterations=iterations,
+        schedule=schedule, objective=objective.describe(), num_evaluations=len(scorer.cache),
+        reason_totals=dict(scorer.totals), seconds=time.perf_counter() - t0, runner=runner.description,
     )
+
+
+class _Scorer:
+    """Scores candidate link lengths once each (a revisited candidate comes from the cache)."""
+
+    def __init__(self, objective: Objective, base: GripperDesign, names: tuple[str, ...], runner: Runner,
+                 cancel: Callable[[], bool] | None) -> None:
+        self.objective, self.base, self.names, self.runner, self.cancel = objective, base, names, runner, cancel
+        self.cache: dict[tuple[float, ...], CandidateScore] = {}
+        self.totals: Counter[str] = Counter()
+
+    def check(self) -> None:
+        if self.cancel is not None and self.cancel():
+            raise JobCancelledError("optimisation cancelled")
+
+    def design(self, x: tuple[float, ...]) -> GripperDesign:
+        return self.base.replace(**dict(zip(self.names, x, strict=True)))
+
+    def __call__(self, x: tuple[float, ...]) -> tuple[CandidateScore, bool]:
+        if x in self.cache:
+            return self.cache[x], True
+        self.check()
+        score = score_design(self.objective, self.design(x), self.runner, self.check)
+        self.cache[x] = score
+        self.totals.update(score.reasons)
+        return score, False
+
+
+def _chain(scorer: _Scorer, specs: Sequence[FieldSpec], iterations: int, schedule: AnnealSchedule,
+           rng: np.random.Generator, progress: Callable[[AnnealStep], None] | None) -> list[AnnealStep]:
+    """The Markov chain from the seed at the bounds' mean: one step per proposal, the seed first."""
+    x0 = tuple(snap_to_step((s.lo + s.hi) / 2, s) for s in specs)  # type: ignore[operator]
+    s0, _ = scorer(x0)
+    current, q_cur = x0, s0.quality
+    best, q_best = x0, s0.quality
+    history = [AnnealStep(0, iterations, x0, s0.quality, True, schedule.temperature(0, max(iterations, 1)),
+                          1.0, x0, q_cur, best, q_best, s0.num_grasps, s0.num_force_closure,
+                          dict(s0.reasons), False)]
+    if progress is not None:
+        progress(history[0])
+    for k in range(iterations):
+        temperature = schedule.temperature(k, iterations)
+        normals = rng.standard_normal(len(specs))
+        u = float(rng.random())
+        x = propose(current, specs, schedule.step_ratio(temperature), normals)
+        score, cached = scorer(x)
+        p = acceptance_probability(q_cur, score.quality, temperature, q_best)
+        accepted = u < p
+        if accepted:
+            current, q_cur = x, score.quality
+        if score.quality > q_best:
+            best, q_best = x, score.quality
+        step = AnnealStep(k + 1, iterations, x, score.quality, accepted, temperature, p, current, q_cur,
+                          best, q_best, score.num_grasps, score.num_force_closure, dict(score.reasons), cached)
+        history.append(step)
+        if progress is not None:
+            progress(step)
+    return history
 
 
 def convergence_png(result: AnnealResult) -> bytes:
