@@ -264,16 +264,10 @@ def _frames(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return x, z
 
 
-def _evaluate(design: GripperDesign, target: _Target, slices: list[Slice], cands: np.ndarray,
-              mechanism: str | None, wanted: int,
-              rejections: Counter[str] | None = None) -> tuple[list[Grasp], int]:
-    """The feasible grasps among candidates (at most `wanted`), and how many candidates were closed."""
-    room = aperture_mm(design) - 2 * FIT_CLEARANCE_MM
-    body = body_envelope(design)
-    model = ClosingModel.from_design(design, mechanism)
-    open_links = link_outline_points(model, np.broadcast_to(model.path_q_rad[0], (2, 2)))  # on the open stops
-    theta, gap, lat = cands[:, 1], cands[:, 2], cands[:, 3]
-    xg, zg = _frames(theta)
+def _outline_extents(slices: list[Slice], cands: np.ndarray, xg: np.ndarray,
+                     zg: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per candidate, its slice outline's width and middle along the closing direction xg, and its
+    lowest point along the approach zg (mm)."""
     n = len(cands)
     width = np.empty(n)
     mid_x = np.empty(n)
@@ -285,6 +279,20 @@ def _evaluate(design: GripperDesign, target: _Target, slices: list[Slice], cands
         width[sel] = xs.max(axis=0) - xs.min(axis=0)
         mid_x[sel] = 0.5 * (xs.max(axis=0) + xs.min(axis=0))
         min_z[sel] = (hull @ zg[sel].T).min(axis=0)
+    return width, mid_x, min_z
+
+
+def _evaluate(design: GripperDesign, target: _Target, slices: list[Slice], cands: np.ndarray,
+              mechanism: str | None, wanted: int,
+              rejections: Counter[str] | None = None) -> tuple[list[Grasp], int]:
+    """The feasible grasps among candidates (at most `wanted`), and how many candidates were closed."""
+    room = aperture_mm(design) - 2 * FIT_CLEARANCE_MM
+    body = body_envelope(design)
+    model = ClosingModel.from_design(design, mechanism)
+    open_links = link_outline_points(model, np.broadcast_to(model.path_q_rad[0], (2, 2)))  # on the open stops
+    theta, gap, lat = cands[:, 1], cands[:, 2], cands[:, 3]
+    xg, zg = _frames(theta)
+    width, mid_x, min_z = _outline_extents(slices, cands, xg, zg)
     offset = lat * np.maximum(room - width, 0.0) / 2  # outline centre from the palm centre, still fitting
     origins = (mid_x - offset)[:, None] * xg + (min_z - gap)[:, None] * zg
     poses = _poses(slices, cands[:, 0].astype(int), theta, origins)
