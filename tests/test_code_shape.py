@@ -133,3 +133,11 @@ def test_the_cycle_finder_finds_a_circle():
 def test_no_import_circle_among_the_modules():
     circle = _cycle(_import_graph())
     assert not circle, f"import circle: {' -> '.join(circle)}"
+
+
+def test_a_deferred_import_is_one_of_a_heavy_dependency_from_outside_it():
+    assert _defers("studio/commands/simulate.py", "studio.sim.trial")
+    assert _defers("studio/batch/evaluate.py", "studio.sim")
+    assert not _defers("studio/sim/grasp_start.py", "studio.sim.trial")  # already inside the simulator
+    assert not _defers("studio/commands/plan.py", "objects.library")
+    assert not _defers("studio/commands/plan.py", "studio.simulator_notes")  # a prefix of a name is not the package
