@@ -476,6 +476,11 @@ def build_part(design: GripperDesign, name: str, resolution: str = "draft") -> P
     return _CACHE.get_or_make(key, lambda: BUILDERS[name](design, resolution))
 
 
+def part_is_built(design: GripperDesign, name: str, resolution: str = "draft") -> bool:
+    """Whether `build_part(design, name, resolution)` would come from the cache (no geometry is built)."""
+    return (name, design.values(PART_FIELDS[name]), check_resolution(resolution)) in _CACHE
+
+
 def build_parts(design: GripperDesign, resolution: str = "draft") -> dict[str, Part]:
     """Every printed part (identical fingers once), keyed by PART_NAMES."""
     return {name: build_part(design, name, resolution) for name in PART_NAMES}

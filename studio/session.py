@@ -21,7 +21,7 @@ import numpy as np
 import trimesh
 
 from cad.assembly import INSTANCES, assemble
-from cad.part import Part, build_parts
+from cad.part import PART_NAMES, Part, build_part, build_parts, part_is_built
 from studio.cache import BoundedCache
 from studio.derived import derive
 from studio.design import (
@@ -442,6 +442,7 @@ class Session:
         self._dirty = False
         self._closing: BoundedCache[tuple[FingerMechanism, MotorModel], PlanarClosing] = BoundedCache(8)
         self._derived: BoundedCache[GripperDesign, dict[str, Any]] = BoundedCache(8)
+        self._printability: BoundedCache[tuple[GripperDesign, str], dict[str, Any]] = BoundedCache(8)
         self.preview_fraction = 0.0
         self._object_name: str | None = DEFAULT_OBJECT
         self._uploaded: dict[str, Any] = {}
@@ -616,6 +617,17 @@ class Session:
         if resolution not in ("draft", "print"):
             raise StudioError(f"resolution {resolution!r} is not known; allowed: draft, print")
         return build_parts(self._design, resolution)
+
+    def build_next_part(self, resolution: str) -> str | None:
+        """Build one part of the current design not built yet at `resolution`; its name, or None when all are.
+
+        The server's settle calls it once per turn, so that an edit never waits for a whole print rebuild.
+        """
+        for name in PART_NAMES:
+            if not part_is_built(self._design, name, resolution):
+                build_part(self._design, name, resolution)
+                return name
+        return None
 
     def parts(self, resolution: str = "draft") -> dict[str, trimesh.Trimesh]:
         """Meshes (mm, print frame) of every printed part; `preview_poses` poses them."""
@@ -964,26 +976,9 @@ class Session:
         return self._derived.get_or_make(d, lambda: derive(d))
 
     def printability(self, resolution: str = "draft") -> dict[str, Any]:
-        """Print checks per part (cad.check): PLA mass, bed fit, watertightness; and the warnings."""
-        from cad.check import PART_COUNTS, check_parts, total_printed_mass_g
-        from cad.export import plate_layouts
-
-        checks = check_parts(self._design, resolution)
-        warnings = []
-        for name, c in checks.items():
-            if not c.fits_bed:
-                warnings.append(f"{name} ({c.footprint_mm[1]:.0f} x {c.footprint_mm[0]:.0f} x {c.size_mm[2]:.0f} mm) "
-                                "does not fit the print bed")
-            if not (c.watertight and c.stl_watertight):
-                warnings.append(f"{name} is not watertight")
-            if c.status != "NoError":
-                warnings.append(f"{name}: manifold status {c.status}")
-        rows = [{"part": n, "count": PART_COUNTS[n], "mass_g": c.mass_g, "fits_bed": c.fits_bed,
-                 "size_mm": c.size_mm, "ok": c.ok} for n, c in checks.items()]
-        fits = all(c.fits_bed for c in checks.values())
-        plates = len(plate_layouts(self._design, resolution)) if fits else 0
-        return {"parts": rows, "total_mass_g": total_printed_mass_g(checks), "fits_bed": fits,
-                "plates": plates, "warnings": warnings}
+        """Print checks per part (cad.check): PLA mass, bed fit, watertightness; and the warnings; cached."""
+        d = self._design
+        return self._printability.get_or_make((d, resolution), lambda: printability_of(d, resolution))
 
     def check_collisions(self) -> str:
         """Whether fingers, palm and links collide anywhere over the joint range (cad.assembly)."""
@@ -1042,6 +1037,29 @@ class Session:
     def readout_text(self) -> str:
         """A Markdown readout of the derived quantities and printability of the current design."""
         return format_readout(self.derived(), self.printability())
+
+
+def printability_of(design: GripperDesign, resolution: str = "draft") -> dict[str, Any]:
+    """Print checks per part (cad.check): PLA mass, bed fit, watertightness; and the warnings."""
+    from cad.check import PART_COUNTS, check_parts, total_printed_mass_g
+    from cad.export import plate_layouts
+
+    checks = check_parts(design, resolution)
+    warnings = []
+    for name, c in checks.items():
+        if not c.fits_bed:
+            warnings.append(f"{name} ({c.footprint_mm[1]:.0f} x {c.footprint_mm[0]:.0f} x {c.size_mm[2]:.0f} mm) "
+                            "does not fit the print bed")
+        if not (c.watertight and c.stl_watertight):
+            warnings.append(f"{name} is not watertight")
+        if c.status != "NoError":
+            warnings.append(f"{name}: manifold status {c.status}")
+    rows = [{"part": n, "count": PART_COUNTS[n], "mass_g": c.mass_g, "fits_bed": c.fits_bed,
+             "size_mm": c.size_mm, "ok": c.ok} for n, c in checks.items()]
+    fits = all(c.fits_bed for c in checks.values())
+    plates = len(plate_layouts(design, resolution)) if fits else 0
+    return {"parts": rows, "total_mass_g": total_printed_mass_g(checks), "fits_bed": fits,
+            "plates": plates, "warnings": warnings}
 
 
 def format_readout(derived: Mapping[str, Any], printability: Mapping[str, Any]) -> str:

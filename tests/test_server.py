@@ -246,7 +246,7 @@ def test_a_design_saved_by_name_loads_back_from_the_files_tab(app, client):
     tab = _tab(app)
     client.set_value(SLIDER, 68.0)
     client.set_value("Design name", "wide grip")
-    client.wait_for(lambda: tab.save_name.value == "wide grip")
+    client.wait_for(lambda: tab.files.save_name.value == "wide grip")
     client.click("Save design")
     client.wait_for(lambda: "wide grip" in tab.session.saved_names())
     client.set_value("History", "Undo")
@@ -321,7 +321,7 @@ def _simulated(app: StudioApp, client: HeadlessClient) -> StudioTab:
 def test_simulate_shows_the_outcome_then_play_sends_the_replay_frames_in_order_to_the_last(app, client):
     tab = _simulated(app, client)
     traj = tab.session.last_trajectory
-    assert traj.outcome in tab.outcome.content
+    assert traj.outcome in tab.sim.outcome.content
     client.wait_for(lambda: [m for m in client.find("NotificationShowMessage")
                              if m["props"]["title"] == "Simulation done"])
     node = "/replay/finger_0_distal"
@@ -355,7 +355,7 @@ def test_choosing_mujoco_in_the_simulate_tab_runs_the_trial_in_mujoco_and_replay
     client.wait_for(lambda: tab.session.replay is not None, timeout=120)
     tab.worker.wait_idle()
     traj = tab.session.last_trajectory
-    assert traj.metadata["engine"] == "mujoco" and traj.outcome in tab.outcome.content
+    assert traj.metadata["engine"] == "mujoco" and traj.outcome in tab.sim.outcome.content
     client.wait_for(lambda: _positions(client, "/replay/finger_0_distal"), timeout=60)
 
 
@@ -373,12 +373,12 @@ def test_scrubbing_the_replay_time_poses_every_body_at_that_frame(app, client):
 def test_the_plots_show_the_trajectory_and_a_cursor_at_the_replay_time(app, client):
     tab = _simulated(app, client)
     traj = tab.session.last_trajectory
-    plot = tab.plots.handles["Joint angles [deg]"]
+    plot = tab.sim.plots.handles["Joint angles [deg]"]
     x, *series = plot.data
     assert len(series) == 5  # four joints and the cursor
     t = float(traj.t_s[len(traj.t_s) // 3])
     tab.player.time.value = t
-    x, *series = tab.plots.handles["Joint angles [deg]"].data
+    x, *series = tab.sim.plots.handles["Joint angles [deg]"].data
     cursor = series[-1]
     assert np.count_nonzero(np.isfinite(cursor)) == 2 and np.allclose(x[np.isfinite(cursor)], t)
 
@@ -400,7 +400,7 @@ def test_an_uploaded_object_mesh_is_selected_and_its_import_messages_shown(app, 
     client.wait_for(lambda: [m for m in client.find("NotificationShowMessage")
                              if m["props"]["title"] == "Imported ball.stl"])
     tab.worker.wait_idle()
-    assert tab.object_choice.value == "ball"
+    assert tab.sim.object_choice.value == "ball"
     assert tab.view.object_node is not None
 
 
@@ -454,7 +454,7 @@ def test_compare_replays_every_mechanism_side_by_side_with_the_outcome_table(app
     client.wait_for(lambda: tab.session.comparison is not None, timeout=180)
     tab.worker.wait_idle()
     for mech in GripperDesign.__dataclass_fields__["mechanism"].metadata["spec"]["choices"]:
-        assert f"| {mech} |" in tab.outcome.content
+        assert f"| {mech} |" in tab.sim.outcome.content
         assert f"{mech}/object" in tab.view.replay.nodes
     xs = sorted(float(tab.view.replay.nodes[f"{m}/palm"].position[0]) for m in ("movable_pulley", "coupled"))
     assert xs[1] - xs[0] > 0.1  # side by side, not on top of each other
@@ -465,24 +465,24 @@ def test_planning_grasps_shows_each_grasp_with_its_volume_epsilon_and_the_pool_q
     client.set_value("Object", "tennis_ball")
     client.wait_for(lambda: tab.session.object_name == "tennis_ball", timeout=60)
     client.set_value("Grasps per object", 8)
-    client.wait_for(lambda: tab.grasps_per_object.value == 8)
+    client.wait_for(lambda: tab.grasps.grasps_per_object.value == 8)
     client.click("Plan grasps on this object")
     client.wait_for(lambda: tab.session.pool is not None, timeout=60)
     tab.worker.wait_idle()
     pool = tab.session.pool
     assert 0 < len(pool) <= 8
-    assert f"{pool.total_quality():.4g}" in tab.grasp_info.content
-    assert f"{pool.volume[0]:.4g}" in tab.grasp_info.content
+    assert f"{pool.total_quality():.4g}" in tab.grasps.grasp_info.content
+    assert f"{pool.volume[0]:.4g}" in tab.grasps.grasp_info.content
     client.wait_for(lambda: client.find("PointCloudMessage", name="/grasp/contacts"))
     if len(pool) > 1:
         client.set_value("Grasp", 2)
-        client.wait_for(lambda: f"Grasp 2 of {len(pool)}" in tab.grasp_info.content, timeout=60)
+        client.wait_for(lambda: f"Grasp 2 of {len(pool)}" in tab.grasps.grasp_info.content, timeout=60)
         frame = tab.view.gripper_frame
         assert np.allclose(frame.position, pool.object_T_gripper[1][:3, 3] / 1000, atol=1e-6)
     client.set_value(SLIDER, 62.0)  # editing goes back to the design layout
     client.wait_for(lambda: tab.session.design.proximal_length_mm == 62.0)
     tab.worker.wait_idle()
-    assert not tab._grasp_mode
+    assert not tab.grasp_mode
 
 
 def test_the_optimiser_runs_with_a_convergence_plot_and_its_best_design_can_be_applied(app, client):
@@ -491,14 +491,14 @@ def test_the_optimiser_runs_with_a_convergence_plot_and_its_best_design_can_be_a
     client.wait_for(lambda: tab.session.object_name == "tennis_ball", timeout=60)
     client.set_value("Iterations", 3)
     client.set_value("Grasps per object and candidate", 4)
-    client.wait_for(lambda: tab.opt_iterations.value == 3 and tab.opt_grasps.value == 4)
+    client.wait_for(lambda: tab.optimise.opt_iterations.value == 3 and tab.optimise.opt_grasps.value == 4)
     client.click("Optimise link lengths")
     client.wait_for(lambda: tab.session.optimum is not None, timeout=120)
     tab.worker.wait_idle()
     result = tab.session.optimum
-    x, best, _candidate = tab.opt_plot.data
+    x, best, _candidate = tab.optimise.opt_plot.data
     assert len(x) == result.iterations + 1 and best[-1] == pytest.approx(result.best_quality)
-    assert f"{result.best_quality:.4g}" in tab.opt_info.content
+    assert f"{result.best_quality:.4g}" in tab.optimise.opt_info.content
     client.click("Use the best design")
     client.wait_for(lambda: tab.session.design == result.best_design, timeout=60)
     tab.worker.wait_idle()
@@ -539,14 +539,14 @@ def test_the_help_tab_explains_every_tab(app, client):
 def test_cancel_stops_a_running_simulation_and_the_tab_keeps_working(app, client):
     tab = _tab(app)
     client.set_value("Trial", "lift")
-    client.wait_for(lambda: tab.trial.value == "lift")
+    client.wait_for(lambda: tab.sim.trial.value == "lift")
     client.click("Simulate")
-    client.wait_for(lambda: not tab.cancel_button.disabled, timeout=60)
+    client.wait_for(lambda: not tab.sim.cancel_button.disabled, timeout=60)
     client.click("Cancel")
     client.wait_for(lambda: [m for m in client.find("NotificationShowMessage") if m["props"]["title"] == "Cancelled"],
                     timeout=60)
     tab.worker.wait_idle()
-    assert tab.session.replay is None and tab.cancel_button.disabled and not tab.simulate_button.disabled
+    assert tab.session.replay is None and tab.sim.cancel_button.disabled and not tab.sim.simulate_button.disabled
     client.set_value(SLIDER, 64.0)
     client.wait_for(lambda: tab.session.design.proximal_length_mm == 64.0)
 

@@ -9,6 +9,7 @@ import viser
 import websockets.sync.client
 from viser_client import CAMERA, WAIT_S, HeadlessClient
 
+from cad.part import clear_cache
 from studio.design import FIELD_SPECS
 from studio.server.app import StudioApp
 from studio.server.panels import panel_label
@@ -105,3 +106,36 @@ def test_a_client_that_never_reads_its_socket_is_disconnected(tmp_path):
     finally:
         watcher.close()
         app.stop()
+
+
+def test_an_edit_during_a_settle_goes_first_and_the_settle_starts_over(app, client):
+    """The settle builds one print part per turn: an edit that arrives meanwhile waits one step, not a
+    whole print rebuild and readout, and the settle that follows it ends on the edit's value."""
+    tab = app.wait_for_tabs(1)[0]
+    label = panel_label(FIELD_SPECS["proximal_length_mm"])
+    tab.worker.wait_idle()
+    in_part, release = threading.Event(), threading.Event()
+    build_next = tab.session.build_next_part
+    held: list[str | None] = []
+
+    def slow_first_part(resolution: str) -> str | None:
+        name = build_next(resolution)
+        if not held:  # the first print part of the first settle: hold it until the edit has arrived
+            held.append(name)
+            in_part.set()
+            release.wait(WAIT_S)
+        return name
+
+    tab.session.build_next_part = slow_first_part  # type: ignore[method-assign]
+    settles, yielded, applied = tab.stats.settles, tab.stats.settles_yielded, tab.stats.edits_applied
+    clear_cache()  # another test may have built these print parts already
+    client.set_value(label, 61.3)
+    assert in_part.wait(WAIT_S), "the settle did not start"
+    assert held[0] is not None  # it really was building a part
+    client.set_value(label, 62.3)
+    _until(lambda: tab._edit_waiting())  # the second edit waits behind the held step
+    release.set()
+    _until(lambda: tab.stats.settled_design is not None and tab.stats.settled_design.proximal_length_mm == 62.3)
+    assert tab.stats.settles_yielded == yielded + 1  # the first settle gave way after its one step
+    assert tab.stats.settles == settles + 1  # and only the settle after the last edit ran to its end
+    assert tab.stats.edits_applied == applied + 2

@@ -92,7 +92,7 @@ def test_the_upload_button_does_not_keep_the_file_it_imported(app, client):
     ball = trimesh.creation.icosphere(subdivisions=3, radius=0.03).export(file_type="stl")
     client.upload("Upload object mesh", "ball.stl", ball)
     client.wait_for(lambda: _notes(client, "Imported ball.stl"))
-    assert tab.object_upload.value.content == b""
+    assert tab.sim.object_upload.value.content == b""
 
 
 def test_a_message_over_the_frame_limit_closes_the_connection(app, client):

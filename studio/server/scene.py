@@ -9,6 +9,7 @@ import numpy as np
 import trimesh
 import viser
 import viser.transforms as vtf
+from scipy.spatial.transform import Rotation
 
 #: The view is in metres; the design, CAD and Session are in mm. The one conversion.
 MM_TO_M = 1e-3
@@ -33,6 +34,12 @@ def pose_to_viser(T_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(wxyz), T[:3, 3] * MM_TO_M
 
 
+def poses_to_viser(T_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(wxyz (B, 4), positions in m (B, 3)) of B 4x4 transforms in mm, in one call (scipy's Rotation)."""
+    T = np.asarray(T_mm, dtype=float).reshape(-1, 4, 4)
+    return Rotation.from_matrix(T[:, :3, :3]).as_quat(scalar_first=True), T[:, :3, 3] * MM_TO_M
+
+
 def part_color(part: str) -> tuple[int, int, int]:
     for key, color in PART_COLORS.items():
         if key in part:
@@ -52,6 +59,7 @@ class MeshGroup:
         self.root = root
         self.nodes: dict[str, viser.MeshHandle] = {}
         self._mesh_of: dict[str, int] = {}
+        self._pose_of: dict[str, np.ndarray] = {}  # the last pose (4x4, mm) each node was given by set_poses
         self.mesh_updates = 0
 
     def set_meshes(self, meshes: Mapping[str, trimesh.Trimesh], instances: Mapping[str, str],
@@ -61,6 +69,7 @@ class MeshGroup:
             if name not in instances:
                 self.nodes.pop(name).remove()
                 self._mesh_of.pop(name, None)
+                self._pose_of.pop(name, None)
         cache: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         for inst, part in instances.items():
             mesh = meshes[part]
@@ -86,13 +95,17 @@ class MeshGroup:
             self.mesh_updates += 1
 
     def set_poses(self, poses_mm: Mapping[str, np.ndarray]) -> None:
-        for inst, T in poses_mm.items():
-            node = self.nodes.get(inst)
-            if node is None:
-                continue
-            wxyz, pos = pose_to_viser(T)
-            node.wxyz = wxyz
-            node.position = pos
+        """Pose the instances given; a node whose pose is the one it was last given is not touched."""
+        changed = [inst for inst, T in poses_mm.items() if inst in self.nodes
+                   and (inst not in self._pose_of or not np.array_equal(self._pose_of[inst], T))]
+        if not changed:
+            return
+        wxyz, pos = poses_to_viser(np.stack([poses_mm[inst] for inst in changed]))
+        for inst, q, p in zip(changed, wxyz, pos, strict=True):
+            node = self.nodes[inst]
+            node.wxyz = q
+            node.position = p
+            self._pose_of[inst] = np.array(poses_mm[inst], dtype=float)
 
     def set_poses_wxyz(self, names: list[str], positions_mm: np.ndarray, wxyz: np.ndarray) -> None:
         """Poses given as positions (B, 3) in mm and orientations (B, 4), one row per name."""
@@ -101,6 +114,7 @@ class MeshGroup:
             if node is not None:
                 node.wxyz = q
                 node.position = p * MM_TO_M
+                self._pose_of.pop(name, None)
 
     def set_visible(self, visible: bool) -> None:
         for node in self.nodes.values():
@@ -115,6 +129,7 @@ class MeshGroup:
             node.remove()
         self.nodes.clear()
         self._mesh_of.clear()
+        self._pose_of.clear()
 
 
 class StudioView:

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from studio.cache import BoundedCache
 from studio.design import GripperDesign
 from studio.errors import SimulationError
 
@@ -166,6 +167,22 @@ def top_palm_height_m(design: GripperDesign, width_m: float, top_m: float) -> fl
     return high * 1e-3
 
 
+#: (id(object), approach) -> (object, placed object, its ObjectModel): placing and thinning an object's
+#: hulls takes a few hundred ms and depends on the object alone, not on the design. The object is
+#: kept in the value, so its id cannot be reused while its entry lives.
+_PLACED: BoundedCache[tuple[int, str], tuple[Any, Any, ObjectModel]] = BoundedCache(32)
+
+
+def _placed_model(obj: Any, approach: str) -> tuple[Any, ObjectModel]:
+    """The object as placed for `approach` and its simulation model; cached per object."""
+    def make() -> tuple[Any, Any, ObjectModel]:
+        placed = placed_object(obj) if approach == "top" else obj
+        return obj, placed, ObjectModel.from_object(placed)
+
+    _obj, placed, om = _PLACED.get_or_make((id(obj), approach), make)
+    return placed, om
+
+
 @dataclass(frozen=True, eq=False)
 class StartLayout:
     """Start poses of a trial (world, m, wxyz): the object's frame and the palm's URDF frame."""
@@ -196,8 +213,7 @@ def start_layout(design: GripperDesign, obj: Any | None, *, object_xy_m: Sequenc
     if obj is None:
         return StartLayout(None, None, np.zeros(3), (1.0, 0.0, 0.0, 0.0),
                            np.array([x0, y0, finger_m + TABLE_CLEARANCE_M]), orientation)
-    placed = placed_object(obj) if approach == "top" else obj
-    om = ObjectModel.from_object(placed)
+    placed, om = _placed_model(obj, approach)
     b = om.bounds_m()
     ext = b[1] - b[0]
     if approach == "planned":  # the planner's frame: table at z = 0, the object resting on it as given

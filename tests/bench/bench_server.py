@@ -1,10 +1,11 @@
 """Benchmark: server-side latency from a slider event to the mesh update being sent (draft resolution).
 
 Run: python tests/bench/bench_server.py [--events 200] [--interval 0.05] [--others 10 --hz 50]
-An in-process websocket client moves the "Proximal length" slider like a drag; for every event the
-tab records when the change was received and when the rebuilt mesh was queued and flushed to the
-client, and the script prints p50 and p95 of that interval (target p95 <= 100 ms), plus the
-latency the client saw (event sent -> vertices arrived).
+An in-process websocket client moves the "Proximal length" slider like a hand drags it: an event
+every --interval, whatever the server does. It prints p50 and p95 of the latency the client sees
+(event sent -> the first mesh that shows that value or a later one; the mesh's value is read from
+its length), and the server-side interval from the first event of a coalesced batch to its mesh
+being flushed (target p95 <= 100 ms alone).
 
 With --others N, N more tabs (in a child process, so their decoding does not share this process's
 interpreter) drag the same slider at --hz events per second, open loop, for as long as the measured
@@ -38,8 +39,12 @@ NODE = "/gripper/finger_0_proximal"
 SLIDER = panel_label(FIELD_SPECS["proximal_length_mm"])
 
 
-async def _hammer_one(port: int, token: str | None, hz: float, stop_at: float, ready: object) -> int:
-    """One tab dragging the slider at `hz`, open loop; reads (and drops) everything the server sends."""
+async def _hammer_one(port: int, token: str | None, hz: float, stop_at: float, ready: object, k: int) -> int:
+    """One tab dragging the slider at `hz`, open loop; reads (and drops) everything the server sends.
+
+    Tab `k` drags through values of its own (offset by (k + 1) µm from the measured tab's and from
+    each other's), so no tab's rebuild is ever served from a part another tab built.
+    """
     uri = f"ws://127.0.0.1:{port}/" + (f"?token={token}" if token else "")
     async with websockets.connect(uri, subprotocols=[f"viser-v{viser.__version__}"], max_size=None) as ws:
         await ws.send(msgspec.msgpack.encode(CAMERA))
@@ -58,7 +63,7 @@ async def _hammer_one(port: int, token: str | None, hz: float, stop_at: float, r
         sent = 0
         loop = asyncio.get_running_loop()
         while loop.time() < stop_at:
-            value = 45.0 + (sent % 300) * 0.1
+            value = 45.0 + (sent % 300) * 0.1 + (k + 1) * 0.001
             await ws.send(msgspec.msgpack.encode({"type": "GuiUpdateMessage", "uuid": slider,
                                                   "updates": {"value": value}}))
             sent += 1
@@ -70,9 +75,57 @@ async def _hammer_one(port: int, token: str | None, hz: float, stop_at: float, r
 def _hammer(port: int, token: str | None, count: int, hz: float, seconds: float, ready: object) -> None:
     async def run() -> None:
         stop_at = asyncio.get_running_loop().time() + seconds
-        await asyncio.gather(*(_hammer_one(port, token, hz, stop_at, ready) for _ in range(count)))
+        await asyncio.gather(*(_hammer_one(port, token, hz, stop_at, ready, k) for k in range(count)))
 
     asyncio.run(run())
+
+
+def _mesh_length_mm(message: dict) -> float | None:
+    """The proximal length a mesh update of NODE shows: its extent along the link, less a constant."""
+    if message.get("name") != NODE:
+        return None
+    props = message.get("props") if message["type"] == "MeshMessage" else message.get("updates")
+    if not isinstance(props, dict) or "vertices" not in props:
+        return None
+    v = np.asarray(props["vertices"], dtype=np.float32).reshape(-1, 3)
+    return float(v[:, 0].max() - v[:, 0].min()) * 1000.0
+
+
+def _drag_open_loop(client: HeadlessClient, uuid: str, events: int, interval: float, tab: object
+                    ) -> tuple[list[float], int]:
+    """Drag the slider as a hand does: event i at i * interval whatever the server does (open loop).
+
+    An event's latency is the time until the first mesh that shows its value or a later one (the
+    studio coalesces: an event overtaken by a later one before its rebuild is shown by that one).
+    The mesh's value is read from its extent along the link, calibrated on the current mesh.
+    """
+    with client._lock:
+        shown = [L for L in map(_mesh_length_mm, client.messages) if L is not None]
+    offset = shown[-1] - tab.session.design.proximal_length_mm  # type: ignore[attr-defined]
+    values = 45.0 + np.arange(events) % 300 * 0.1
+    seen = len(client.messages)
+    sent: list[float] = []
+    t0 = time.perf_counter()
+    for i, v in enumerate(values):
+        time.sleep(max(0.0, t0 + i * interval - time.perf_counter()))
+        sent.append(time.perf_counter())
+        client.send({"type": "GuiUpdateMessage", "uuid": uuid, "updates": {"value": float(v)}})
+    arrivals: list[tuple[float, float]] = []  # (when, value shown)
+    deadline = time.perf_counter() + 10.0
+    while time.perf_counter() < deadline:
+        with client._lock:
+            fresh = list(zip(client.messages[seen:], client.arrivals[seen:], strict=True))
+            seen += len(fresh)
+        arrivals += [(t, L - offset) for m, t in fresh if (L := _mesh_length_mm(m)) is not None]
+        if arrivals and arrivals[-1][1] >= values[-1] - 0.03:
+            break
+        time.sleep(0.005)
+    latencies, missed = [], 0
+    for t_sent, v in zip(sent, values, strict=True):
+        got = next((t for t, shown_v in arrivals if t >= t_sent and shown_v >= v - 0.03), None)
+        latencies.append(got - t_sent if got is not None else 10.0)
+        missed += got is None
+    return latencies, missed
 
 
 def main() -> None:
@@ -110,32 +163,14 @@ def main() -> None:
                     time.sleep(0.1)
             rebuilds_before = sum(t.stats.draft_rebuilds for t in app.tabs.values())
             t_start = time.perf_counter()
-            values = 45.0 + (np.arange(args.events) % 300) * 0.1
-            round_trip, missed = [], 0
-            for v in values:
-                seen = len(client.messages)
-                t0 = time.perf_counter()
-                client.send({"type": "GuiUpdateMessage", "uuid": uuid, "updates": {"value": float(v)}})
-                deadline = t0 + 5.0
-                got = None
-                while got is None and time.perf_counter() < deadline:
-                    with client._lock:
-                        for m, t in zip(client.messages[seen:], client.arrivals[seen:], strict=True):
-                            if m.get("name") == NODE and (m["type"] == "MeshMessage" or (
-                                    m["type"] == "SceneNodeUpdateMessage" and "vertices" in m["updates"])):
-                                got = t
-                                break
-                    time.sleep(0.0005)
-                round_trip.append(got - t0 if got is not None else deadline - t0)
-                missed += got is None
-                time.sleep(max(0.0, args.interval - (time.perf_counter() - t0)))
+            rt, missed = _drag_open_loop(client, uuid, args.events, args.interval, tab)
             rebuild_hz = (sum(t.stats.draft_rebuilds for t in app.tabs.values()) - rebuilds_before) / (
                 time.perf_counter() - t_start)
             if others is not None:
                 others.terminate()
             tab.worker.wait_idle()
             server = np.array([b - a for a, b in tab.stats.latencies[-args.events:]]) * 1000
-            rt = np.array(round_trip) * 1000
+            rt = np.array(rt) * 1000
             if not len(server) or not len(rt):
                 raise SystemExit("no mesh update was seen: the studio did not rebuild")
             print(f"slider events: {args.events}, every {args.interval * 1000:.0f} ms, draft resolution; "
@@ -143,8 +178,9 @@ def main() -> None:
                   f"all tabs together rebuilt {rebuild_hz:.1f} times a second")
             print(f"server-side event -> mesh update sent: p50 {np.percentile(server, 50):.1f} ms, "
                   f"p95 {np.percentile(server, 95):.1f} ms, max {server.max():.1f} ms (n={len(server)})")
-            print(f"client-seen event sent -> vertices received: p50 {np.percentile(rt, 50):.1f} ms, "
-                  f"p95 {np.percentile(rt, 95):.1f} ms (n={len(rt)}, {missed} not within 5 s, counted as 5 s)")
+            print(f"client-seen event sent -> first mesh showing it (or a later value): "
+                  f"p50 {np.percentile(rt, 50):.1f} ms, p95 {np.percentile(rt, 95):.1f} ms "
+                  f"(n={len(rt)}, {missed} not within 10 s, counted as 10 s)")
         finally:
             if others is not None and others.is_alive():
                 others.terminate()

@@ -1,0 +1,79 @@
+"""What every tab of one server shares: its settings (TabConfig), its counters (TabStats), the constants."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib import resources
+from typing import TYPE_CHECKING, Literal
+
+from studio.design import GripperDesign
+from studio.errors import StudioError
+from studio.server.outbox import STUCK_S
+from studio.server.worker import FairGate
+from studio.session import MAX_UPLOAD_BYTES, DesignStore
+
+if TYPE_CHECKING:  # the tab module imports this one
+    from studio.server.tab import StudioTab
+
+#: While a slider moves, meshes rebuild at draft resolution; once no value arrived for this long,
+#: they rebuild at print resolution (viser 1.1.1 sliders have no release event).
+SETTLE_S = 0.3
+
+NoteColor = Literal["blue", "green", "red", "yellow", "gray"]
+NO_OBJECT = "(no object)"
+#: A design file is a few KB of TOML or JSON.
+MAX_DESIGN_FILE_BYTES = 1024 * 1024
+PLOT_TITLES = ("Joint angles [deg]", "Tendon force [N]", "Contact force [N]", "Hall sensors [deg]")
+
+#: The short jobs that take turns in the FairGate (edits, previews and the rebuilds after them).
+INTERACTIVE_JOBS = ("edit", "settle", "preview", "rebuild", "readout", "history", "object", "grasp")
+
+
+def help_text() -> str:
+    """The Help tab's Markdown (studio/server/help.md, installed with the package)."""
+    return resources.files("studio.server").joinpath("help.md").read_text(encoding="utf-8")
+
+
+@dataclass
+class TabConfig:
+    """Settings shared by every tab of one server."""
+
+    store: DesignStore
+    settle_s: float = SETTLE_S
+    max_upload_bytes: int = MAX_UPLOAD_BYTES
+    #: The design a tab seen for the first time starts from; None: the most recent autosave of any tab.
+    initial_design: GripperDesign | None = None
+    #: Called when a tab takes its slot: any other tab holding that slot must take a new one.
+    claim_slot: Callable[[str, StudioTab], None] = lambda _slot, _tab: None
+    #: the turns of all tabs' interactive jobs (None: every tab's worker runs whenever it likes)
+    gate: FairGate | None = None
+    #: a client whose queued messages are not taken for this long is disconnected (studio.server.outbox)
+    stuck_s: float = STUCK_S
+
+    def start_design(self) -> tuple[GripperDesign, str | None]:
+        """The design a new tab starts from, and a notice when the autosave could not be read."""
+        if self.initial_design is not None:
+            return self.initial_design, None
+        try:
+            return self.store.load_latest_autosave() or GripperDesign(), None
+        except StudioError as exc:
+            return GripperDesign(), f"the autosaved design could not be restored: {exc}"
+
+
+@dataclass
+class TabStats:
+    """Counters the tests and the benchmark read (server-side, per tab)."""
+
+    draft_rebuilds: int = 0
+    print_rebuilds: int = 0
+    edits_applied: int = 0
+    edits_refused: int = 0
+    #: Settles done (print rebuild, readout, autosave): what a test waits for instead of sleeping.
+    settles: int = 0
+    #: Settles given up part-way because a new edit arrived (it runs first; a new settle follows it).
+    settles_yielded: int = 0
+    #: The design as of the last settle.
+    settled_design: GripperDesign | None = None
+    #: (event received, mesh update queued) perf_counter pairs of the last edits.
+    latencies: list[tuple[float, float]] = field(default_factory=list)

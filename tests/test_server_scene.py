@@ -1,0 +1,64 @@
+"""MeshGroup sends a pose only when it changed, and the batch conversion matches viser's own."""
+
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+from scipy.spatial.transform import Rotation
+
+from studio.server.scene import MeshGroup, pose_to_viser, poses_to_viser
+
+
+class _Node:
+    """Records every property a MeshGroup sets on a scene node."""
+
+    def __init__(self, **props):
+        self.__dict__["sets"] = []
+        self.__dict__.update(props)
+
+    def __setattr__(self, name, value):
+        self.sets.append(name)
+        self.__dict__[name] = value
+
+    def remove(self):
+        pass
+
+
+class _Scene:
+    def add_mesh_simple(self, name, vertices, faces, **props):
+        return _Node(vertices=vertices, faces=faces, wxyz=props.get("wxyz", (1.0, 0, 0, 0)),
+                     position=props.get("position", (0.0, 0, 0)))
+
+
+def _pose(seed: int) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = Rotation.random(random_state=seed).as_matrix()
+    T[:3, 3] = np.random.default_rng(seed).normal(0, 50, 3)
+    return T
+
+
+def test_the_batch_conversion_gives_viser_s_quaternion_and_metres():
+    Ts = np.stack([_pose(s) for s in range(6)])
+    wxyz, pos = poses_to_viser(Ts)
+    for T, q, p in zip(Ts, wxyz, pos, strict=True):
+        q_ref, p_ref = pose_to_viser(T)
+        assert min(np.abs(q - q_ref).max(), np.abs(q + q_ref).max()) < 1e-9  # q and -q are one rotation
+        assert np.allclose(p, p_ref) and np.allclose(p, T[:3, 3] / 1000.0)
+
+
+def test_only_the_nodes_whose_pose_changed_are_sent():
+    group = MeshGroup(_Scene(), "/g")  # type: ignore[arg-type]
+    box = trimesh.creation.box((1, 2, 3))
+    group.set_meshes({"a": box}, {"a0": "a", "a1": "a"})
+    poses = {"a0": _pose(1), "a1": _pose(2)}
+    group.set_poses(poses)
+    first = {k: list(n.sets) for k, n in group.nodes.items()}
+    assert all(s.count("wxyz") == 1 and s.count("position") == 1 for s in first.values())
+    group.set_poses({"a0": poses["a0"].copy(), "a1": _pose(3)})  # a0 unchanged, a1 moved
+    assert group.nodes["a0"].sets == first["a0"]
+    assert group.nodes["a1"].sets.count("position") == 2
+    assert np.allclose(group.nodes["a1"].position, _pose(3)[:3, 3] / 1000.0)
+    # a pose set another way (the replay's wxyz path) is not remembered: the next set_poses sends again
+    group.set_poses_wxyz(["a0"], np.zeros((1, 3)), np.array([[1.0, 0, 0, 0]]))
+    group.set_poses({"a0": poses["a0"]})
+    assert np.allclose(group.nodes["a0"].position, poses["a0"][:3, 3] / 1000.0)
