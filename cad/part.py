@@ -37,6 +37,7 @@ from cad.primitive import (
     extrude_xy,
     extrude_xz,
     extrude_yz,
+    from_trimesh,
     polygon,
     rect,
     rot_x,
@@ -99,6 +100,32 @@ class Part:
     @property
     def bounds_mm(self) -> np.ndarray:
         return np.asarray(self.mesh.bounds)
+
+    def to_wire(self) -> PartWire:
+        """The part as plain arrays and numbers, to pass between processes (a Manifold does not pickle)."""
+        return PartWire(self.name, np.asarray(self.mesh.vertices), np.asarray(self.mesh.faces), self.volume_mm3,
+                        self.genus, self.resolution, self.link_T_print, dict(self.dims))
+
+    @classmethod
+    def from_wire(cls, w: PartWire) -> Part:
+        """The part again, its solid rebuilt from its mesh (manifold3d's own vertices, so it is exact)."""
+        mesh = trimesh.Trimesh(vertices=w.vertices, faces=w.faces, process=False)
+        return cls(name=w.name, mesh=mesh, manifold=from_trimesh(mesh), volume_mm3=w.volume_mm3, genus=w.genus,
+                   resolution=w.resolution, link_T_print=w.link_T_print, dims=w.dims)
+
+
+@dataclass(frozen=True)
+class PartWire:
+    """What `Part.to_wire` sends: a Part without its Manifold."""
+
+    name: str
+    vertices: np.ndarray
+    faces: np.ndarray
+    volume_mm3: float
+    genus: int
+    resolution: str
+    link_T_print: np.ndarray
+    dims: dict[str, Any]
 
 
 # ---------------------------------------------------------------- shared link pieces
@@ -474,6 +501,23 @@ def build_part(design: GripperDesign, name: str, resolution: str = "draft") -> P
     check_resolution(resolution)
     key = (name, design.values(PART_FIELDS[name]), resolution)
     return _CACHE.get_or_make(key, lambda: BUILDERS[name](design, resolution))
+
+
+def build_part_wire(job: tuple[GripperDesign, str, str]) -> PartWire:
+    """(design, part name, resolution) -> the part as `PartWire`: what a worker process of a CAD pool runs."""
+    design, name, resolution = job
+    return build_part(design, name, resolution).to_wire()
+
+
+def add_built_part(design: GripperDesign, part: Part) -> Part:
+    """Put a part built elsewhere (a worker process) into the cache, as `build_part` would have."""
+    _CACHE.put((part.name, design.values(PART_FIELDS[part.name]), check_resolution(part.resolution)), part)
+    return part
+
+
+def parts_to_build(design: GripperDesign, resolution: str = "draft") -> list[str]:
+    """The parts of `design` at `resolution` that the cache does not hold, in PART_NAMES order."""
+    return [name for name in PART_NAMES if not part_is_built(design, name, resolution)]
 
 
 def part_is_built(design: GripperDesign, name: str, resolution: str = "draft") -> bool:

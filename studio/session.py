@@ -23,6 +23,7 @@ import trimesh
 from cad.assembly import INSTANCES, assemble
 from cad.part import PART_NAMES, Part, build_part, build_parts, part_is_built
 from studio.cache import BoundedCache
+from studio.cad_pool import CadPool
 from studio.derived import derive
 from studio.design import (
     FIELD_SPECS,
@@ -423,8 +424,10 @@ class Session:
     """
 
     def __init__(self, design: GripperDesign | None = None, *, store: DesignStore | None = None,
-                 autosave: bool = True, slot: str | None = None) -> None:
+                 autosave: bool = True, slot: str | None = None, cad_pool: CadPool | None = None) -> None:
         self.store = store if store is not None else DesignStore()
+        #: where parts missing from the cache are built (None: on the calling thread)
+        self.cad_pool = cad_pool
         self.autosave_enabled = autosave
         self.slot = None if slot is None else DesignStore.check_slot(slot)
         #: Messages for the user that arose outside a call (e.g. an unreadable autosave).
@@ -616,6 +619,8 @@ class Session:
         """
         if resolution not in ("draft", "print"):
             raise StudioError(f"resolution {resolution!r} is not known; allowed: draft, print")
+        if self.cad_pool is not None:
+            return self.cad_pool.build_parts(self._design, resolution)
         return build_parts(self._design, resolution)
 
     def build_next_part(self, resolution: str) -> str | None:
@@ -623,6 +628,8 @@ class Session:
 
         The server's settle calls it once per turn, so that an edit never waits for a whole print rebuild.
         """
+        if self.cad_pool is not None:
+            return self.cad_pool.build_next_part(self._design, resolution)
         for name in PART_NAMES:
             if not part_is_built(self._design, name, resolution):
                 build_part(self._design, name, resolution)

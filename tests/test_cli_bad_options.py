@@ -16,6 +16,8 @@ from studio.cli import main
     (["serve", "--port", "http"], "not a port number"),
     (["serve", "--host", "8.8.8.8", "--port", "0"], "cannot listen there"),
     (["serve", "--host", "no-such-host.invalid", "--port", "0"], "cannot resolve"),
+    (["serve", "--cad-processes", "-1"], "out of range; allowed: 0 to 64"),
+    (["serve", "--cad-processes", "two"], "not a whole number"),
     (["compare", "--mechanisms", ","], "names no mechanism"),
     (["compare", "--objects", " , "], "names no object"),
     (["simulate", "--object", "mug", "--seed", "-1"], "out of range; allowed: 0 to 4294967295"),

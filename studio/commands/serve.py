@@ -34,7 +34,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--lighting", choices=LIGHTING, default="full",
                    help="full: environment map and shadows (default); simple: plain lights without shadows, "
                    "much faster where the browser renders in software (no GPU)")
+    p.add_argument("--cad-processes", type=cad_processes, default=0, metavar="N",
+                   help="worker processes that build the printed parts, so that several tabs' rebuilds use "
+                   "every core (default 0: each tab builds on its own thread)")
     p.set_defaults(handler=_serve)
+
+
+def cad_processes(text: str) -> int:
+    """argparse type of --cad-processes: 0 (build in the tabs' threads) to 64."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{quote(text)} is not a whole number; allowed: 0 to 64") from None
+    if not 0 <= n <= 64:
+        raise argparse.ArgumentTypeError(f"{n} is out of range; allowed: 0 to 64")
+    return n
 
 
 def port_number(text: str) -> int:
@@ -80,7 +94,8 @@ def _serve(args: argparse.Namespace) -> int:
     from studio.server.app import StudioApp  # viser only when serving
 
     app = StudioApp(host=args.host, port=args.port, designs_dir=args.designs_dir, design=design,
-                    lighting=args.lighting, token=not args.no_token, allowed_hosts=tuple(args.allow_host))
+                    lighting=args.lighting, token=not args.no_token, allowed_hosts=tuple(args.allow_host),
+                    cad_processes=args.cad_processes)
     print(f"Gripper Studio: {app.url}  (designs in {app.store.directory}; Ctrl+C to stop)", flush=True)
     try:
         while True:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import viser
 
+from studio.cad_pool import CadPool
 from studio.design import GripperDesign
 from studio.server import LIGHTING
 from studio.server.access import AccessPolicy, start_viser
@@ -36,6 +37,8 @@ class StudioApp:
         parallel_jobs: interactive jobs (edits and their rebuilds) of all tabs that run at once; the tabs take
             turns, least recently served first (studio.server.worker.FairGate). Default: the cores, at most 2.
         stuck_s: a client that takes none of its queued messages for this long is disconnected.
+        cad_processes: worker processes that build the tabs' parts (studio.cad_pool), so that many tabs'
+            rebuilds use every core; 0: each tab builds on its own thread (one core at a time).
         lighting: "full" (viser's environment map and shadow-casting lights) or "simple" (default
             lights without shadows and a sky/ground hemisphere light, no environment map), for
             browsers without a GPU: in software WebGL (SwiftShader, 1280 x 800) the environment map
@@ -46,15 +49,21 @@ class StudioApp:
                  design: GripperDesign | None = None, settle_s: float = SETTLE_S,
                  verbose: bool = False, lighting: str = "full", token: str | bool = True,
                  allowed_hosts: tuple[str, ...] = (), parallel_jobs: int | None = None,
-                 stuck_s: float = STUCK_S) -> None:
+                 stuck_s: float = STUCK_S, cad_processes: int = 0) -> None:
         if lighting not in LIGHTING:
             raise ValueError(f"lighting = {lighting!r}: allowed are {', '.join(LIGHTING)}")
         self.access = AccessPolicy.for_bind(host, token, allowed_hosts)
         self.store = DesignStore(designs_dir)
-        self.config = TabConfig(store=self.store, settle_s=settle_s, initial_design=design,
+        self.cad_pool = CadPool(cad_processes) if cad_processes else None
+        self.config = TabConfig(cad_pool=self.cad_pool, store=self.store, settle_s=settle_s, initial_design=design,
                                 claim_slot=self._claim_slot, stuck_s=stuck_s,
                                 gate=FairGate(parallel_jobs or min(2, os.cpu_count() or 1)))
-        self.server = start_viser(self.access, host=host, port=port, label="Gripper Studio", verbose=verbose)
+        try:
+            self.server = start_viser(self.access, host=host, port=port, label="Gripper Studio", verbose=verbose)
+        except BaseException:
+            if self.cad_pool is not None:
+                self.cad_pool.close()
+            raise
         self.server.gui.configure_theme(show_share_button=False, control_width="large", dark_mode=False,
                                         brand_color=(235, 140, 60))
         self.server.scene.set_up_direction("+z")
@@ -143,3 +152,5 @@ class StudioApp:
         for tab in tabs:
             tab.close()
         self.server.stop()
+        if self.cad_pool is not None:
+            self.cad_pool.close()

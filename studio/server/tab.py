@@ -65,7 +65,8 @@ class StudioTab:
         self.config = config
         self.stats = TabStats()
         start, notice = config.start_design()
-        self.session = Session(start, store=config.store, autosave=False, slot=new_tab_id())
+        self.session = Session(start, store=config.store, autosave=False, slot=new_tab_id(),
+                               cad_pool=config.cad_pool)
         if notice:
             self.session.notices.append(notice)
         self.outbox = Outbox(client)

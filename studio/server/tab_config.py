@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from typing import TYPE_CHECKING, Literal
 
+from studio.cad_pool import CadPool
 from studio.design import GripperDesign
 from studio.errors import StudioError
 from studio.server.outbox import STUCK_S
@@ -50,6 +51,8 @@ class TabConfig:
     gate: FairGate | None = None
     #: a client whose queued messages are not taken for this long is disconnected (studio.server.outbox)
     stuck_s: float = STUCK_S
+    #: worker processes that build the tabs' parts (None: each tab builds on its own thread)
+    cad_pool: CadPool | None = None
 
     def start_design(self) -> tuple[GripperDesign, str | None]:
         """The design a new tab starts from, and a notice when the autosave could not be read."""

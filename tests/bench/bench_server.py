@@ -136,9 +136,12 @@ def main() -> None:
     ap.add_argument("--hz", type=float, default=50.0, help="slider events per second of each other tab")
     ap.add_argument("--parallel-jobs", type=int, default=None,
                     help="StudioApp(parallel_jobs=...): interactive jobs of all tabs at once")
+    ap.add_argument("--cad-processes", type=int, default=0,
+                    help="StudioApp(cad_processes=...): processes that build the parts (0: the tabs' threads)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as designs:
-        app = StudioApp(port=0, designs_dir=designs, parallel_jobs=args.parallel_jobs)
+        app = StudioApp(port=0, designs_dir=designs, parallel_jobs=args.parallel_jobs,
+                        cad_processes=args.cad_processes)
         client = HeadlessClient(app.port, token=app.token)
         others = None
         try:
@@ -175,6 +178,7 @@ def main() -> None:
                 raise SystemExit("no mesh update was seen: the studio did not rebuild")
             print(f"slider events: {args.events}, every {args.interval * 1000:.0f} ms, draft resolution; "
                   f"{args.others} other tab(s) dragging at {args.hz:g} Hz; {app.config.gate.slots} parallel job(s); "
+                  f"{args.cad_processes} CAD process(es); "
                   f"all tabs together rebuilt {rebuild_hz:.1f} times a second")
             print(f"server-side event -> mesh update sent: p50 {np.percentile(server, 50):.1f} ms, "
                   f"p95 {np.percentile(server, 95):.1f} ms, max {server.max():.1f} ms (n={len(server)})")
