@@ -7,6 +7,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from playwright.sync_api import Error as PlaywrightError
 from playwright.sync_api import sync_playwright
 
 from studio.server.app import StudioApp
@@ -45,7 +46,15 @@ def main(out: str, preview: float = 0.45, simulate_out: str | None = None) -> No
                     time.sleep(0.1)
                 tab.worker.wait_idle()
                 tab.player.time.value = float(tab.player.time.max) * 0.8
-                page.get_by_text("Hall sensors [deg]").first.scroll_into_view_if_needed()
+                page.wait_for_timeout(2000)
+                for attempt in range(5):  # the plots are rebuilt as the replay loads: their nodes come and go
+                    try:
+                        page.get_by_text("Hall sensors [deg]").first.scroll_into_view_if_needed(timeout=10_000)
+                        break
+                    except PlaywrightError:
+                        if attempt == 4:
+                            raise
+                        page.wait_for_timeout(1000)
                 page.wait_for_timeout(4000)
                 page.screenshot(path=simulate_out)
             ctx.close()
