@@ -12,14 +12,14 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import trimesh
 from manifold3d import JoinType, OpType
 
 from cad import layout as geo
+from cad.part_record import Part as Part
+from cad.part_record import PartWire as PartWire
 from cad.primitive import (
     CrossSection,
     Manifold,
@@ -72,33 +72,6 @@ PART_FIELDS: dict[str, tuple[str, ...]] = {
               "min_wall_mm"),
     "palm": geo.PALM_FIELDS,
 }
-
-
-@dataclass(frozen=True, eq=False)
-class Part:
-    """A printed part: its solid and mesh in the print frame (mm), plus where that frame sits in the link."""
-
-    name: str
-    mesh: trimesh.Trimesh
-    manifold: Manifold
-    volume_mm3: float
-    genus: int
-    resolution: str
-    link_T_print: np.ndarray
-    dims: dict[str, Any] = field(default_factory=dict)
-
-    def to_manifold(self) -> Manifold:
-        return self.manifold
-
-    def link_mesh(self) -> trimesh.Trimesh:
-        """The mesh in the part's link frame (the frame `cad.assembly` poses and the URDF uses)."""
-        mesh = self.mesh.copy()
-        mesh.apply_transform(self.link_T_print)
-        return mesh
-
-    @property
-    def bounds_mm(self) -> np.ndarray:
-        return np.asarray(self.mesh.bounds)
 
 
 # ---------------------------------------------------------------- shared link pieces
@@ -474,6 +447,28 @@ def build_part(design: GripperDesign, name: str, resolution: str = "draft") -> P
     check_resolution(resolution)
     key = (name, design.values(PART_FIELDS[name]), resolution)
     return _CACHE.get_or_make(key, lambda: BUILDERS[name](design, resolution))
+
+
+def build_part_wire(job: tuple[GripperDesign, str, str]) -> PartWire:
+    """(design, part name, resolution) -> the part as `PartWire`: what a worker process of a CAD pool runs."""
+    design, name, resolution = job
+    return build_part(design, name, resolution).to_wire()
+
+
+def add_built_part(design: GripperDesign, part: Part) -> Part:
+    """Put a part built elsewhere (a worker process) into the cache, as `build_part` would have."""
+    _CACHE.put((part.name, design.values(PART_FIELDS[part.name]), check_resolution(part.resolution)), part)
+    return part
+
+
+def parts_to_build(design: GripperDesign, resolution: str = "draft") -> list[str]:
+    """The parts of `design` at `resolution` that the cache does not hold, in PART_NAMES order."""
+    return [name for name in PART_NAMES if not part_is_built(design, name, resolution)]
+
+
+def part_is_built(design: GripperDesign, name: str, resolution: str = "draft") -> bool:
+    """Whether `build_part(design, name, resolution)` would come from the cache (no geometry is built)."""
+    return (name, design.values(PART_FIELDS[name]), check_resolution(resolution)) in _CACHE
 
 
 def build_parts(design: GripperDesign, resolution: str = "draft") -> dict[str, Part]:

@@ -18,7 +18,7 @@ MAX_MODULE_LINES = 520
 MAX_FUNCTION_LINES = 90
 
 #: Files other work is splitting at the moment: module length, function length and imports are not checked.
-ALLOWLIST = frozenset({"studio/server/tab.py", "studio/sim/trial.py"})
+ALLOWLIST = frozenset({"studio/sim/trial.py"})
 
 #: What a function may import: modules that load pybullet, MuJoCo, viser, dask or matplotlib.
 DEFERRED = ("studio.sim", "studio.server", "studio.session", "studio.detection", "distributed", "matplotlib")

@@ -15,6 +15,7 @@ progress and cancel callbacks.
 from __future__ import annotations
 
 from studio.session.artefacts import ArtefactsPart
+from studio.session.artefacts import printability_of as printability_of
 from studio.session.grasps import GraspsPart
 from studio.session.jobs import CancelFn as CancelFn
 from studio.session.jobs import ProgressFn as ProgressFn
@@ -53,6 +54,7 @@ class Session(OptimisationPart, SimulationPart, GraspsPart, ArtefactsPart):
         autosave: write the current design to the store after every accepted edit (the server
             turns this off and calls `autosave_now()` once a slider settles).
         slot: the autosave slot (one per browser tab); None is the slot-less autosave of scripts.
+        cad_pool: where parts missing from the cache are built (None: on the calling thread).
     """
 
 
@@ -60,5 +62,5 @@ __all__ = [
     "AUTOSAVE_NAME", "AUTOSAVE_SLOTS_DIR", "DEFAULT_OBJECT", "DESIGNS_DIR_ENV", "ENGINES", "MAX_AUTOSAVE_SLOTS",
     "MAX_UPLOAD_BYTES", "TRIALS", "CancelFn", "Change", "DesignStore", "GraspView", "Layout", "ProgressFn", "Replay",
     "Session", "_Run", "_build_replay", "default_designs_dir", "format_comparison", "format_grasp",
-    "format_optimum", "format_outcome", "format_readout", "trajectory_series",
+    "format_optimum", "format_outcome", "format_readout", "printability_of", "trajectory_series",
 ]

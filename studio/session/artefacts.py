@@ -11,9 +11,9 @@ import trimesh
 from cad.assembly import INSTANCES, assemble, check_collisions
 from cad.check import PART_COUNTS, check_parts, total_printed_mass_g
 from cad.export import export_3mf_download, export_stl_bytes, export_urdf_files, export_zip_bytes, plate_layouts
-from cad.part import PART_NAMES, Part, build_parts
+from cad.part import PART_NAMES, Part, build_part, build_parts, part_is_built
 from studio.derived import derive
-from studio.design import design_to_text
+from studio.design import GripperDesign, design_to_text
 from studio.errors import StudioError
 from studio.mechanism import FingerMechanism, MotorModel
 from studio.planar import PlanarClosing, close_against_outline
@@ -39,7 +39,22 @@ class ArtefactsPart(SessionState):
         """
         if resolution not in ("draft", "print"):
             raise StudioError(f"resolution {resolution!r} is not known; allowed: draft, print")
+        if self.cad_pool is not None:
+            return self.cad_pool.build_parts(self._design, resolution)
         return build_parts(self._design, resolution)
+
+    def build_next_part(self, resolution: str) -> str | None:
+        """Build one part of the current design not built yet at `resolution`; its name, or None when all are.
+
+        The server's settle calls it once per turn, so that an edit never waits for a whole print rebuild.
+        """
+        if self.cad_pool is not None:
+            return self.cad_pool.build_next_part(self._design, resolution)
+        for name in PART_NAMES:
+            if not part_is_built(self._design, name, resolution):
+                build_part(self._design, name, resolution)
+                return name
+        return None
 
     def parts(self, resolution: str = "draft") -> dict[str, trimesh.Trimesh]:
         """Meshes (mm, print frame) of every printed part; `preview_poses` poses them."""
@@ -88,23 +103,9 @@ class ArtefactsPart(SessionState):
         return self._derived.get_or_make(d, lambda: derive(d))
 
     def printability(self, resolution: str = "draft") -> Printability:
-        """Print checks per part (cad.check): PLA mass, bed fit, watertightness; and the warnings."""
-        checks = check_parts(self._design, resolution)
-        warnings = []
-        for name, c in checks.items():
-            if not c.fits_bed:
-                warnings.append(f"{name} ({c.footprint_mm[1]:.0f} x {c.footprint_mm[0]:.0f} x {c.size_mm[2]:.0f} mm) "
-                                "does not fit the print bed")
-            if not (c.watertight and c.stl_watertight):
-                warnings.append(f"{name} is not watertight")
-            if c.status != "NoError":
-                warnings.append(f"{name}: manifold status {c.status}")
-        rows = [PartRow(part=n, count=PART_COUNTS[n], mass_g=c.mass_g, fits_bed=c.fits_bed, size_mm=c.size_mm,
-                        ok=c.ok) for n, c in checks.items()]
-        fits = all(c.fits_bed for c in checks.values())
-        plates = len(plate_layouts(self._design, resolution)) if fits else 0
-        return Printability(parts=rows, total_mass_g=total_printed_mass_g(checks), fits_bed=fits, plates=plates,
-                            warnings=warnings)
+        """Print checks per part (cad.check): PLA mass, bed fit, watertightness; and the warnings; cached."""
+        d = self._design
+        return self._printability.get_or_make((d, resolution), lambda: printability_of(d, resolution))
 
     def check_collisions(self) -> str:
         """Whether fingers, palm and links collide anywhere over the joint range (cad.assembly)."""
@@ -144,3 +145,23 @@ class ArtefactsPart(SessionState):
     def export_bundle(self, resolution: str = "print") -> bytes:
         """Everything in one zip: STLs, 3MF, URDF package, BOM, print checks, design file."""
         return export_zip_bytes(self._design, resolution)
+
+
+def printability_of(design: GripperDesign, resolution: str = "draft") -> Printability:
+    """Print checks per part (cad.check): PLA mass, bed fit, watertightness; and the warnings."""
+    checks = check_parts(design, resolution)
+    warnings = []
+    for name, c in checks.items():
+        if not c.fits_bed:
+            warnings.append(f"{name} ({c.footprint_mm[1]:.0f} x {c.footprint_mm[0]:.0f} x {c.size_mm[2]:.0f} mm) "
+                            "does not fit the print bed")
+        if not (c.watertight and c.stl_watertight):
+            warnings.append(f"{name} is not watertight")
+        if c.status != "NoError":
+            warnings.append(f"{name}: manifold status {c.status}")
+    rows = [PartRow(part=n, count=PART_COUNTS[n], mass_g=c.mass_g, fits_bed=c.fits_bed, size_mm=c.size_mm,
+                    ok=c.ok) for n, c in checks.items()]
+    fits = all(c.fits_bed for c in checks.values())
+    plates = len(plate_layouts(design, resolution)) if fits else 0
+    return Printability(parts=rows, total_mass_g=total_printed_mass_g(checks), fits_bed=fits, plates=plates,
+                        warnings=warnings)

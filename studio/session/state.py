@@ -10,6 +10,7 @@ import trimesh
 
 from objects.household import HouseholdObject
 from studio.cache import BoundedCache
+from studio.cad_pool import CadPool
 from studio.design import FIELD_SPECS, GripperDesign, design_from_mapping
 from studio.errors import StudioError
 from studio.grasp.pool import GraspPool
@@ -19,6 +20,7 @@ from studio.planar import PlanarClosing
 from studio.session.jobs import CancelFn, check_cancel
 from studio.session.replay import Replay, Run
 from studio.session.store import DesignStore
+from studio.session.views import Printability
 
 #: The object a new tab starts with: the paper's hard case, an empty PET bottle.
 DEFAULT_OBJECT = "pet_bottle_500ml_empty"
@@ -73,11 +75,14 @@ class SessionState:
         autosave: write the current design to the store after every accepted edit (the server
             turns this off and calls `autosave_now()` once a slider settles).
         slot: the autosave slot (one per browser tab); None is the slot-less autosave of scripts.
+        cad_pool: where parts missing from the cache are built (None: on the calling thread).
     """
 
     def __init__(self, design: GripperDesign | None = None, *, store: DesignStore | None = None,
-                 autosave: bool = True, slot: str | None = None) -> None:
+                 autosave: bool = True, slot: str | None = None, cad_pool: CadPool | None = None) -> None:
         self.store = store if store is not None else DesignStore()
+        #: where parts missing from the cache are built (None: on the calling thread)
+        self.cad_pool = cad_pool
         self.autosave_enabled = autosave
         self.slot = None if slot is None else DesignStore.check_slot(slot)
         #: Messages for the user that arose outside a call (e.g. an unreadable autosave).
@@ -95,6 +100,7 @@ class SessionState:
         self._dirty = False
         self._closing: BoundedCache[tuple[FingerMechanism, MotorModel], PlanarClosing] = BoundedCache(8)
         self._derived: BoundedCache[GripperDesign, Derived] = BoundedCache(8)
+        self._printability: BoundedCache[tuple[GripperDesign, str], Printability] = BoundedCache(8)
         self.preview_fraction = 0.0
         self._object_name: str | None = DEFAULT_OBJECT
         self._uploaded: dict[str, HouseholdObject] = {}
