@@ -227,16 +227,16 @@ def simulate_cell(cell: Cell) -> Trajectory | str:
 
     try:
         return run_trial(design_from_mapping(cell.design), get_object(cell.object_name), cell.trial,
-                         mechanism=cell.mechanism, seed=cell.seed, approach=cell.approach)
+                         mechanism=cell.mechanism, seed=cell.seed, approach=cell.approach, engine=cell.engine)
     except SimulationError as exc:
         return f"{cell.object_name} seed {cell.seed}: {exc}"
 
 
 def run_trials(design: GripperDesign, objects: Sequence[str], seeds: Sequence[int], runner: Runner, *,
-               trial: str = "lift", mechanism: str | None = None,
+               trial: str = "lift", mechanism: str | None = None, engine: str = "pybullet",
                progress: Callable[[int, int], None] | None = None) -> tuple[list[Trajectory], list[str]]:
-    """Simulate every (object, seed) on the runner; returns the trajectories and the errors."""
-    cells = [Cell(design.to_dict(), name, mechanism or design.mechanism, trial, int(seed))
+    """Simulate every (object, seed) on the runner (pybullet or mujoco); returns the trajectories and the errors."""
+    cells = [Cell(design.to_dict(), name, mechanism or design.mechanism, trial, int(seed), engine=engine)
              for seed in seeds for name in objects]
     results = runner.map(simulate_cell, cells, progress)
     return [r for r in results if isinstance(r, Trajectory)], [r for r in results if isinstance(r, str)]

@@ -58,8 +58,8 @@ PRESS_MARGIN_RATIO = 0.1
 #: Closing has ended when both motors draw this share of the limit current for the stall window.
 STALL_CURRENT_RATIO = 0.9
 STALL_WINDOW_S = 0.05
-#: While holding, the grasp slips when a motor's current falls below this share of the limit for
-#: the confirm time (the tendon went slack), or a spool winds on by the slip travel.
+#: While holding, the grasp slips when both motors' current falls below this share of the limit for
+#: the confirm time (both tendons went slack), or both spools wind on by the slip travel.
 SLIP_CURRENT_RATIO = 0.5
 SLIP_CONFIRM_S = 0.02
 SLIP_TRAVEL_MM = 1.0
@@ -84,6 +84,7 @@ class EstimatorParams:
     still_window_s: float
     still_band_rad: float
     open_band_rad: float
+    open_stop_rad: tuple[float, float]
     upper_stop_rad: tuple[float, float]
     release_rad: float
     tendon_torque_nmm_per_n: tuple[float, float]
@@ -121,6 +122,7 @@ class EstimatorParams:
             still_band_rad=max(math.radians(STILL_BAND_MIN_DEG),
                                STILL_BAND_NOISE_RATIO * noise + STILL_BAND_LSB * enc.lsb_rad),
             open_band_rad=max(math.radians(OPEN_BAND_DEG), 5 * noise + 2 * enc.lsb_rad),
+            open_stop_rad=mech.q_open_rad,
             upper_stop_rad=tuple(q - math.radians(UPPER_BAND_DEG) for q in mech.q_max_rad),  # type: ignore[arg-type]
             release_rad=max(math.radians(RELEASE_DEG), RELEASE_NOISE_RATIO * noise + 2 * enc.lsb_rad),
             tendon_torque_nmm_per_n=tuple(float(v) for v in mech.joint_torques_nmm(1.0)),  # type: ignore[arg-type]
@@ -142,9 +144,14 @@ class EstimatorParams:
         return max(2, int(round(window_s / self.tick_s)) + 1)
 
     def free_tension_n(self, joint: int, q_rad: float) -> float:
-        """Tendon force that holds a free joint at `q_rad` against its spring alone [N]."""
+        """Tendon force that holds a free joint at `q_rad` against its spring alone [N] (the spring
+        has its preload at the open stop)."""
         k, p = self.spring_nmm_per_rad[joint], self.spring_preload_rad[joint]
-        return k * (q_rad + p) / self.tendon_torque_nmm_per_n[joint]
+        return k * (q_rad - self.open_stop_rad[joint] + p) / self.tendon_torque_nmm_per_n[joint]
+
+    def at_open_stop(self, joint: int, q_rad: float) -> bool:
+        """Whether a joint reading is within the open band of its open stop."""
+        return q_rad <= self.open_stop_rad[joint] + self.open_band_rad
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able values (the firmware file's content)."""
@@ -265,8 +272,8 @@ class GraspEstimator:
         lk.buffer.append(q)
         still = len(lk.buffer) == lk.buffer.maxlen and max(lk.buffer) - min(lk.buffer) <= p.still_band_rad
         if lk.phase == "contact":
-            pushed_back = j == 0 and q <= p.open_band_rad  # a proximal back on its stop touches nothing
-            if pushed_back or q >= p.upper_stop_rad[j]:
+            pushed_back = j == 0 and p.at_open_stop(0, q)  # a proximal back on its stop touches nothing
+            if pushed_back or self._on_flexion_stop(i, j, q, tension_n):
                 lk.phase = "moving"
                 return
             if still:
@@ -275,7 +282,7 @@ class GraspEstimator:
             # closed on past the object and the tendon no longer loads it: the object is gone (a
             # link that closes on while still loaded follows an object rolling in the grasp)
             released = q - lk.contact_q_rad > p.release_rad and not self._pressed(j, q, tension_n)
-            if released or (j == 1 and self._fingers_touch()):
+            if released or self._fingers_touch():
                 lk.phase = "moving"
             else:
                 lk.contact_q_rad = min(lk.contact_q_rad, q)  # pushed open: still touching
@@ -288,15 +295,25 @@ class GraspEstimator:
         if lk.phase == "moving":
             lk.stopped_t_s = self.t_s - p.still_window_s
         q_rest = float(np.mean(lk.buffer))
-        away_from_open = j == 1 or q_rest > p.open_band_rad  # a proximal at its stop is pushed back
-        if (self._pressed(j, q_rest, tension_n) and away_from_open and q_rest < p.upper_stop_rad[j]
-                and not (j == 1 and self._fingers_touch())):
+        away_from_open = j == 1 or not p.at_open_stop(0, q_rest)  # a proximal at its stop is pushed back
+        if (self._pressed(j, q_rest, tension_n) and away_from_open and not self._on_flexion_stop(i, j, q_rest, tension_n)
+                and not self._fingers_touch()):
             lk.phase, lk.contact_t_s, lk.contact_q_rad, lk.ever_contact = "contact", self.t_s, q_rest, True
         elif lk.phase != "idle":
             lk.phase = "stopped"
 
     def _pressed(self, j: int, q: float, tension_n: float) -> bool:
         return tension_n > self.p.free_tension_n(j, q) + self.p.press_margin_n
+
+    def _on_flexion_stop(self, i: int, j: int, q: float, tension_n: float) -> bool:
+        """Whether a link rests on its flexion stop rather than on the object. A distal there may be
+        pressed on the object all the same: then its proximal stays on the open stop although the
+        tendon pulls it harder than its spring needs (the object pushes the finger open; an empty
+        finger's proximal closes on once its distal is on the stop)."""
+        if q < self.p.upper_stop_rad[j]:
+            return False
+        q1 = float(self.q_rad[i, 0])
+        return not (j == 1 and self.p.at_open_stop(0, q1) and self._pressed(0, q1, tension_n))
 
     def _fingers_touch(self) -> bool:
         """Whether the fingers meet each other at this tick's readings (computed once, on demand)."""
@@ -341,9 +358,11 @@ class GraspEstimator:
         return float(pts[1][0] - pts[0][0]), (float(mid[0]), float(mid[1]))
 
     def _check_slip(self, current: np.ndarray, spool: np.ndarray) -> None:
-        """A grasp slips when a tendon goes slack, when both spools wind on (the aperture closes
-        on nothing), or when no link touches any more. One finger winding on alone is the object
-        rolling sideways in the grasp, not a slip."""
+        """A grasp slips when both tendons go slack together, when both spools wind on (the aperture
+        closes on nothing), or when no link touches any more. One finger winding on alone is the object
+        rolling sideways in the grasp, not a slip: the finger that winds on draws less current while it
+        turns (a ball rolling between the distals dips one motor to ~55 % of the limit while the other
+        stays at it), but an object that leaves the grasp unloads both fingers at once."""
         assert self.grasp is not None
         p = self.p
         low = current < p.slip_current_ratio * p.limit_current_a
@@ -351,9 +370,8 @@ class GraspEstimator:
         wound_mm = (spool - self.grasp["spool_rad"]) * p.spool_radius_mm
         self._lost_ticks = self._lost_ticks + 1 if not self.contacts.any() else 0
         why = None
-        for i in range(2):
-            if self._slip_ticks[i] >= self._slip_need:
-                why = f"finger {i} motor current fell below {p.slip_current_ratio:.0%} of the limit"
+        if min(self._slip_ticks) >= self._slip_need:
+            why = f"both motors' current fell below {p.slip_current_ratio:.0%} of the limit"
         if why is None and bool(np.all(wound_mm > p.slip_travel_mm)):
             why = f"both spools wound on ({wound_mm[0]:.1f} / {wound_mm[1]:.1f} mm)"
         if why is None and self._lost_ticks >= self._slip_need:

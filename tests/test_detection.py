@@ -29,6 +29,7 @@ def synthetic_trial(outcome: str = "held", touch_s: float = 0.3, truth_links: tu
     t = np.arange(DT, duration_s + 1e-9, DT)
     T = len(t)
     q = np.zeros((T, 2, 2))
+    q[:, :, 0] = p.open_stop_rad[0]  # the proximals rest on their open stops
     q[:, :, 1] = np.radians(np.clip((t - 0.1) * 100.0, 0.0, 20.0))[:, None]
     current = np.where(t < 0.1, 0.0, 0.01 + np.clip((t - touch_s) / 0.1, 0.0, 1.0) * p.limit_current_a)
     current = np.repeat(current[:, None], 2, axis=1)

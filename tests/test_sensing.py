@@ -21,6 +21,13 @@ def params() -> EstimatorParams:
     return EstimatorParams.from_design(GripperDesign())
 
 
+@pytest.fixture(scope="module")
+def parallel() -> EstimatorParams:
+    """Open stops at parallel: there the distals alone close onto each other (at 78°); from the splayed
+    default open stop the proximals must close too before the fingers can meet."""
+    return EstimatorParams.from_design(GripperDesign(proximal_open_stop_deg=0.0))
+
+
 def closing_trace(p: EstimatorParams, stop_deg: tuple[float, float] | None = (20.0, 20.0), duration_s: float = 1.0,
                   speed_deg_s: float = 100.0) -> dict[str, np.ndarray]:
     """Both distal links close at a constant speed from MOTOR_ON_S and stop at `stop_deg` (None: close
@@ -28,6 +35,7 @@ def closing_trace(p: EstimatorParams, stop_deg: tuple[float, float] | None = (20
     its motor current ramps to the limit in 0.1 s; while it moves it draws a small free current."""
     t = np.arange(0.0, duration_s + 1e-9, DT)
     q = np.zeros((len(t), 2, 2))
+    q[:, :, 0] = p.open_stop_rad[0]
     current = np.zeros((len(t), 2))
     spool = np.zeros((len(t), 2))
     free_a = 0.05 * p.limit_current_a
@@ -63,7 +71,7 @@ def test_the_width_comes_from_the_stop_angles_through_the_planar_kinematics(para
     e = run_estimator(params, signals(closing_trace(params))).estimate
     design = GripperDesign()
     geom = FingerGeometry.from_design(design, 1)
-    start, d, n, length = geom.link_frames(np.radians([0.0, 20.0]))[1]
+    start, d, n, length = geom.link_frames(np.array([params.open_stop_rad[0], np.radians(20.0)]))[1]
     x1 = (start + 0.5 * length * d + 0.5 * design.link_thickness_mm * n)[0]
     assert e.width_mm == pytest.approx(2 * x1, abs=1e-6)
     assert e.position_mm[0] == pytest.approx(0.0, abs=1e-6)
@@ -83,8 +91,8 @@ def test_reading_noise_just_inside_the_still_band_keeps_the_contact_and_just_out
     assert bool(e.contact_at_grasp[:, 1].all()) is held
 
 
-def test_fingers_that_close_onto_each_other_are_an_empty_close_not_a_contact(params):
-    run = run_estimator(params, signals(closing_trace(params, None, duration_s=1.5)))
+def test_fingers_that_close_onto_each_other_are_an_empty_close_not_a_contact(parallel):
+    run = run_estimator(parallel, signals(closing_trace(parallel, None, duration_s=1.5)))
     assert run.estimate.outcome == "empty"
     assert not run.contacts.any()
 
@@ -94,6 +102,49 @@ def test_a_proximal_pushed_back_onto_its_open_stop_is_not_a_contact_but_a_presse
     e = run_estimator(params, signals(tr)).estimate
     assert e.contact_at_grasp.tolist() == [[False, True], [False, True]]
     assert e.outcome == "held"
+
+
+def test_the_open_stop_is_the_designs_a_proximal_pressed_between_a_splayed_stop_and_parallel_is_a_contact(params):
+    assert params.open_stop_rad[0] == pytest.approx(math.radians(GripperDesign().proximal_open_stop_deg))
+    assert params.open_stop_rad[0] < -params.open_band_rad  # the default splays: the stop is not at q = 0
+    tr = closing_trace(params)
+    stop_rad = math.radians(-5.0)  # an object against both proximals 15° in from the splayed stop
+    tr["q"][:, :, 0] = np.clip(params.open_stop_rad[0] + (tr["t"] - MOTOR_ON_S)[:, None] * math.radians(100.0),
+                               params.open_stop_rad[0], stop_rad)
+    e = run_estimator(params, signals(tr)).estimate
+    assert e.contact_at_grasp.tolist() == [[True, True], [True, True]]
+    assert e.outcome == "held"
+    # the spring is at its preload at the open stop, not at q = 0: it needs little tension there
+    k, pre = params.spring_nmm_per_rad[0], params.spring_preload_rad[0]
+    assert params.free_tension_n(0, params.open_stop_rad[0]) == pytest.approx(k * pre / params.tendon_torque_nmm_per_n[0])
+
+
+def test_links_held_by_the_other_finger_are_no_contact_even_the_proximals(params):
+    # an empty close from the splayed stops: the distals reach their flexion stops and the proximals
+    # stop at 0°, held there by the other finger's distal (the library's too-tall box, lifted in the air)
+    tr = closing_trace(params, (90.0, 90.0), duration_s=1.5)
+    ramp = np.clip((tr["t"] - MOTOR_ON_S) / 0.9, 0.0, 1.0)
+    tr["q"][:, :, 0] = (params.open_stop_rad[0] * (1.0 - ramp))[:, None]
+    run = run_estimator(params, signals(tr))
+    assert run.estimate.outcome == "empty"
+    assert not run.contacts.any()
+
+
+def test_a_distal_on_its_flexion_stop_is_on_the_object_when_its_proximal_is_pushed_back_under_load(params):
+    # the distals wrap on to their flexion stops around a small object while the proximals stay on
+    # the open stops: the object pushes the fingers open, so the distals press on it
+    run = run_estimator(params, signals(closing_trace(params, (90.0, 90.0), duration_s=1.5)))
+    assert run.estimate.outcome == "held"
+    assert run.estimate.contact_at_grasp.tolist() == [[False, True], [False, True]]
+
+
+def test_one_motor_dipping_while_the_other_stays_at_the_limit_is_the_object_rolling_not_a_slip(params):
+    tr = closing_trace(params, duration_s=1.5)
+    dip = (tr["t"] >= 1.0) & (tr["t"] < 1.3)
+    tr["current"][dip, 1] = 0.3 * params.limit_current_a  # finger 1 winds on while the object rolls
+    assert run_estimator(params, signals(tr)).estimate.outcome == "held"
+    tr["current"][dip, 0] = 0.3 * params.limit_current_a  # both unloaded at once: the object left
+    assert run_estimator(params, signals(tr)).estimate.outcome == "slipped"
 
 
 def test_a_grasp_whose_tendons_go_slack_during_the_lift_has_slipped(params):
@@ -121,18 +172,18 @@ def test_both_spools_winding_on_is_a_slip_but_one_finger_winding_alone_is_the_ob
     assert e.slip_t_s == pytest.approx(1.0 + params.slip_travel_mm / 10.0, abs=2 * DT)
 
 
-def test_contact_lost_during_closing_is_an_ejection(params):
-    tr = closing_trace(params, duration_s=1.5)
+def test_contact_lost_during_closing_is_an_ejection(parallel):
+    tr = closing_trace(parallel, duration_s=1.5)
     # the object is pushed out at 0.37 s, before the motors stall: both distals close on freely to
     # where the fingers meet, and only then do the currents rise to the limit
     push_s = 0.37
     late = tr["t"] >= push_s
     tr["q"][late, :, 1] = np.radians(np.clip(20.0 + (tr["t"][late, None] - push_s) * 100.0, 0.0, 78.0))
-    free = 0.05 * params.limit_current_a
+    free = 0.05 * parallel.limit_current_a
     t_meet = push_s + 58.0 / 100.0
     tr["current"][late] = (free + np.clip((tr["t"][late] - t_meet) / 0.1, 0.0, 1.0)
-                           * (params.limit_current_a - free))[:, None]
-    run = run_estimator(params, signals(tr))
+                           * (parallel.limit_current_a - free))[:, None]
+    run = run_estimator(parallel, signals(tr))
     assert run.estimate.outcome == "ejected"
     assert run.contacts[int(round(0.36 / DT))].all(axis=0)[1] and not run.contacts[-1].any()
 

@@ -7,6 +7,7 @@ from typing import Any
 
 from studio.cli import UsageError, add_design_options, add_json_option, design_from_args, emit
 from studio.design import MECHANISMS
+from studio.sim.trajectory import ENGINES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -23,7 +24,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", type=int, default=1, metavar="N", help="seeds 0..N-1 per object (default 1)")
     p.add_argument("--trial", choices=("lift", "close"), default="lift", help="trial to simulate (default lift)")
     p.add_argument("--mechanism", choices=MECHANISMS, default=None, help="tendon network (default: the design's)")
+    p.add_argument("--engine", choices=ENGINES, default="pybullet", help="physics engine (default pybullet)")
     p.add_argument("--sweep", action="store_true", help="also sweep the encoder's bits, noise and rate")
+    p.add_argument("--plot", default=None, metavar="FILE.png",
+                   help="with --sweep: also draw the sweep (agreement, precision, recall, delay, width) as a PNG")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="local worker processes (default: one per CPU; 0 or 1: in-process)")
     add_json_option(p)
@@ -37,6 +41,10 @@ def _sensing(args: argparse.Namespace) -> int:
 
     if args.seeds < 1:
         raise UsageError(f"--seeds {args.seeds} is not allowed; allowed: 1 or more")
+    if args.plot is not None and not args.sweep:
+        raise UsageError("--plot draws the sensor sweep; allowed: with --sweep")
+    if args.plot is not None and not args.plot.lower().endswith(".png"):
+        raise UsageError(f"--plot {args.plot!r} is not allowed; allowed: a file name ending in .png")
     design = design_from_args(args)
     objects = resolve_objects([o.strip() for o in args.objects.split(",") if o.strip()])
     from objects.library import get_object
@@ -45,15 +53,31 @@ def _sensing(args: argparse.Namespace) -> int:
         get_object(name)  # an unknown name fails here, before any simulation
     with make_runner(args.workers) as runner:
         trajs, errors = run_trials(design, objects, range(args.seeds), runner, trial=args.trial,
-                                   mechanism=args.mechanism)
+                                   mechanism=args.mechanism, engine=args.engine)
         report = summarise([score_trial(t) for t in trajs])
         sweep = sweep_sensors(trajs, runner) if args.sweep else None
-    data: dict[str, Any] = {"trial": args.trial, "mechanism": args.mechanism or design.mechanism,
+    data: dict[str, Any] = {"trial": args.trial, "engine": args.engine, "mechanism": args.mechanism or design.mechanism,
                             "objects": objects, "seeds": args.seeds, "errors": errors} | report.to_dict()
     if sweep is not None:
         data["sweep"] = sweep
+        if args.plot is not None:
+            _write_plot(args.plot, sweep, design, data)
     emit(args, data, _human(data))
     return 0
+
+
+def _write_plot(path: str, sweep: list[dict[str, Any]], design: Any, data: dict[str, Any]) -> None:
+    from studio.sensing_plot import FIELD_TITLES, sweep_png
+
+    title = (f"{data['trial']} trials ({data['mechanism']}, {data['engine']}), {data['num_trials']} run; "
+             f"the estimator rebuilt for each encoder, one field at a time")
+    png = sweep_png(sweep, {name: getattr(design, name) for name in FIELD_TITLES}, title)
+    try:
+        with open(path, "wb") as fh:
+            fh.write(png)
+    except OSError as exc:
+        raise UsageError(f"--plot {path!r} cannot be written ({exc.strerror}); allowed: a writable file") from exc
+    data["plot"] = path
 
 
 def _pct(v: float | None) -> str:
@@ -65,7 +89,7 @@ def _mm(v: float | None, unit: str = "") -> str:
 
 
 def _human(d: dict[str, Any]) -> str:
-    lines = [f"{d['trial']} trials ({d['mechanism']}), {d['num_trials']} run, {d['num_scored']} scored: "
+    lines = [f"{d['trial']} trials ({d['mechanism']}, {d['engine']}), {d['num_trials']} run, {d['num_scored']} scored: "
              f"estimator agrees with the simulator in {100 * d['agreement_ratio']:.1f} %"]
     lines.append("confusion (rows: simulator as estimator class, columns: estimator)")
     classes = list(d["confusion"])
@@ -91,4 +115,6 @@ def _human(d: dict[str, Any]) -> str:
             lines.append(f"  {r['field']:24s} {r['value']:>7g}  {_pct(r['agreement_ratio'])}  "
                          f"{_pct(r['contact_precision'])} / {_pct(r['contact_recall'])}  "
                          f"{_mm(r['delay_median_ms'], ' ms'):>7s}  {_mm(r['width_error_mean_abs_mm'], ' mm')}")
+    if "plot" in d:
+        lines.append(f"sweep plot written to {d['plot']}")
     return "\n".join(lines)
