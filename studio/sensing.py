@@ -296,8 +296,8 @@ class GraspEstimator:
             lk.stopped_t_s = self.t_s - p.still_window_s
         q_rest = float(np.mean(lk.buffer))
         away_from_open = j == 1 or not p.at_open_stop(0, q_rest)  # a proximal at its stop is pushed back
-        if (self._pressed(j, q_rest, tension_n) and away_from_open and not self._on_flexion_stop(i, j, q_rest, tension_n)
-                and not self._fingers_touch()):
+        if (self._pressed(j, q_rest, tension_n) and away_from_open
+                and not self._on_flexion_stop(i, j, q_rest, tension_n) and not self._fingers_touch()):
             lk.phase, lk.contact_t_s, lk.contact_q_rad, lk.ever_contact = "contact", self.t_s, q_rest, True
         elif lk.phase != "idle":
             lk.phase = "stopped"

@@ -104,15 +104,13 @@ def test_a_slower_encoder_in_the_sweep_detects_the_same_contacts_later():
 
 @pytest.mark.slow
 def test_studio_sensing_scores_a_real_close_trial_and_simulate_json_carries_the_estimator(capsys):
-    # open stops at parallel: from the splayed default (-20°) the estimator's confusion for this trial is
-    # not held -> held (measured when the open stops met the estimator; not yet looked into)
-    parallel = ["--set", "proximal_open_stop_deg=0"]
-    assert main(["sensing", "--objects", "tennis_ball", "--trial", "close", "--workers", "0", "--json",
-                 *parallel]) == 0
+    # at the default (splayed) open stops: the ball rolls between the distals, one of them runs on to its
+    # flexion stop while it still presses the ball (its proximal stays pushed back on the open stop)
+    assert main(["sensing", "--objects", "tennis_ball", "--trial", "close", "--workers", "0", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["num_trials"] == 1 and data["confusion"]["held"]["held"] == 1
     assert data["links"]["finger_0_distal"]["recall"] == 1.0
-    assert main(["simulate", "--object", "tennis_ball", "--json", *parallel]) == 0
+    assert main(["simulate", "--object", "tennis_ball", "--json"]) == 0
     sim = json.loads(capsys.readouterr().out)
     assert sim["estimator"]["simulator_outcome"] == sim["outcome"] and sim["estimator"]["agrees"] is True
 

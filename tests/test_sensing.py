@@ -116,7 +116,8 @@ def test_the_open_stop_is_the_designs_a_proximal_pressed_between_a_splayed_stop_
     assert e.outcome == "held"
     # the spring is at its preload at the open stop, not at q = 0: it needs little tension there
     k, pre = params.spring_nmm_per_rad[0], params.spring_preload_rad[0]
-    assert params.free_tension_n(0, params.open_stop_rad[0]) == pytest.approx(k * pre / params.tendon_torque_nmm_per_n[0])
+    at_stop_n = params.free_tension_n(0, params.open_stop_rad[0])
+    assert at_stop_n == pytest.approx(k * pre / params.tendon_torque_nmm_per_n[0])
 
 
 def test_links_held_by_the_other_finger_are_no_contact_even_the_proximals(params):
