@@ -140,6 +140,11 @@ def _score(traj: Trajectory, encoder: HallEncoder | None, params: EstimatorParam
         position_error_mm=(e.position_mm[0] - p_true[0], e.position_mm[1] - p_true[1]), reason=e.reason), run
 
 
+def score_run(traj: Trajectory) -> tuple[TrialScore, EstimatorRun]:
+    """A trial's score and the estimator's run on its recorded readings (the replay's sensor view)."""
+    return _score(traj, None, None, None)
+
+
 def verdict_beside_truth(traj: Trajectory) -> dict[str, Any]:
     """The estimator's verdict on a trial, JSON-ready, with the simulator's outcome beside it."""
     score, run = _score(traj, None, None, None)
@@ -159,6 +164,7 @@ class DetectionReport:
     num_trials: int
     num_scored: int
     agreement_ratio: float
+    held_agreement_ratio: float  # the same on the firmware's first question only: held, or not
     confusion: dict[str, dict[str, int]]  # truth class -> estimated -> count
     links: dict[str, dict[str, float | None]]  # per link: event/sample precision and recall
     delay_ms: dict[str, float | None]  # median, p90, max over links both see
@@ -168,7 +174,8 @@ class DetectionReport:
 
     def to_dict(self) -> dict[str, Any]:
         return {"num_trials": self.num_trials, "num_scored": self.num_scored,
-                "agreement_ratio": self.agreement_ratio, "confusion": self.confusion, "links": self.links,
+                "agreement_ratio": self.agreement_ratio, "held_agreement_ratio": self.held_agreement_ratio,
+                "confusion": self.confusion, "links": self.links,
                 "delay_ms": self.delay_ms, "width_error_mm": self.width_error_mm,
                 "position_error_mm": self.position_error_mm, "disagreements": self.disagreements}
 
@@ -194,6 +201,8 @@ def summarise(scores: Sequence[TrialScore]) -> DetectionReport:
     pos = np.array([s.position_error_mm for s in scores if np.all(np.isfinite(s.position_error_mm))])
     return DetectionReport(
         num_trials=len(scores), num_scored=len(scored), agreement_ratio=_ratio(agree, len(scored)) or 0.0,
+        held_agreement_ratio=_ratio(sum((s.truth == "held") == (s.estimated == "held") for s in scored),
+                                    len(scored)) or 0.0,
         confusion=confusion, links=links,
         delay_ms={"median": _stat(np.median, delays), "p90": _stat(lambda a: np.percentile(a, 90), delays),
                   "max": _stat(np.max, delays), "n": float(len(delays))},

@@ -346,16 +346,8 @@ class GraspEstimator:
 
     def _width_and_position(self, contacts: np.ndarray) -> tuple[float, tuple[float, float]]:
         """Contact points on the inner faces of the touching links, from the planar kinematics."""
-        pts = []
-        for i in range(2):
-            geom = self.p.fingers[i]
-            q = np.array([float(np.mean(lk.buffer)) for lk in self.links[i]])
-            frames = geom.link_frames(q)
-            on = [frames[j][0] + self.p.contact_along_link_ratio * frames[j][3] * frames[j][1]
-                  + 0.5 * geom.thickness_mm * frames[j][2] for j in range(2) if contacts[i, j]]
-            pts.append(np.mean(on, axis=0))
-        mid = 0.5 * (pts[0] + pts[1])
-        return float(pts[1][0] - pts[0][0]), (float(mid[0]), float(mid[1]))
+        q = np.array([[float(np.mean(lk.buffer)) for lk in row] for row in self.links])
+        return width_and_position(contact_points_mm(self.p, q), contacts)
 
     def _check_slip(self, current: np.ndarray, spool: np.ndarray) -> None:
         """A grasp slips when both tendons go slack together, when both spools wind on (the aperture
@@ -400,6 +392,29 @@ class GraspEstimator:
         return GraspEstimate(outcome, reason, float(g["t_s"]) if self.grasp is not None else math.nan,
                              self.slip[0] if self.slip is not None else math.nan,
                              g["stopped_t_s"], g["contact_t_s"], g["contacts"], g["width_mm"], g["position_mm"])
+
+
+def contact_points_mm(params: EstimatorParams, q_rad: np.ndarray) -> np.ndarray:
+    """(2, 2, 2) where the estimator puts each link's contact at joint readings q (2, 2): on the link's
+    inner face at `contact_along_link_ratio` of its length, closing-plane (x, z) in mm."""
+    out = np.zeros((2, 2, 2))
+    for i in range(2):
+        geom = params.fingers[i]
+        frames = geom.link_frames(np.asarray(q_rad, dtype=float)[i])
+        for j in range(2):
+            start, d, n, length = frames[j]
+            out[i, j] = start + params.contact_along_link_ratio * length * d + 0.5 * geom.thickness_mm * n
+    return out
+
+
+def width_and_position(points_mm: np.ndarray, contacts: np.ndarray) -> tuple[float, tuple[float, float]]:
+    """Lateral distance [mm] of the two fingers' mean contact points (2, 2, 2) over the touching links
+    (2, 2) and their midpoint (x, z); NaN unless both fingers touch."""
+    if not np.asarray(contacts).any(axis=1).all():
+        return math.nan, (math.nan, math.nan)
+    pts = [points_mm[i][np.asarray(contacts[i], dtype=bool)].mean(axis=0) for i in range(2)]
+    mid = 0.5 * (pts[0] + pts[1])
+    return float(pts[1][0] - pts[0][0]), (float(mid[0]), float(mid[1]))
 
 
 @dataclass(frozen=True, eq=False)

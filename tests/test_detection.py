@@ -75,7 +75,7 @@ def test_a_contact_the_estimator_misses_lowers_recall_and_a_wrong_outcome_enters
     assert rep.links["finger_0_proximal"]["recall"] == 0.0
     assert rep.links["finger_0_distal"]["precision"] == 1.0
     assert rep.confusion["slipped"]["held"] == 1 and rep.confusion["held"]["held"] == 1
-    assert rep.agreement_ratio == 0.5
+    assert rep.agreement_ratio == 0.5 and rep.held_agreement_ratio == 0.5  # slipped is not held
     assert rep.disagreements[0]["simulator"] == "dropped"
 
 

@@ -90,7 +90,8 @@ def _mm(v: float | None, unit: str = "") -> str:
 
 def _human(d: dict[str, Any]) -> str:
     lines = [f"{d['trial']} trials ({d['mechanism']}, {d['engine']}), {d['num_trials']} run, {d['num_scored']} scored: "
-             f"estimator agrees with the simulator in {100 * d['agreement_ratio']:.1f} %"]
+             f"estimator agrees with the simulator in {100 * d['agreement_ratio']:.1f} % "
+             f"(held or not: {100 * d['held_agreement_ratio']:.1f} %)"]
     lines.append("confusion (rows: simulator as estimator class, columns: estimator)")
     classes = list(d["confusion"])
     lines.append("  " + " " * 9 + "".join(f"{c:>9s}" for c in classes))
