@@ -832,6 +832,13 @@ class Session:
         """The last simulation or comparison, ready to replay (None before the first)."""
         return self._replay
 
+    def sensor_overlay(self) -> Any | None:
+        """The grasp estimator's view of the replay beside the simulator's, frame by frame
+        (`studio.sensing_replay.SensorOverlay`; None before a replay or for trials it does not read)."""
+        from studio.sensing_replay import sensor_overlay
+
+        return None if self._replay is None else sensor_overlay(self._replay)
+
     @staticmethod
     def arm_meshes() -> dict[str, trimesh.Trimesh]:
         """The pick_place arm's link meshes: Trajectory body name ("arm_link1", …) -> mesh in mm

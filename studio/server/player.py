@@ -11,6 +11,7 @@ from typing import Any
 import viser
 
 from studio.server.scene import MM_TO_M, OBJECT_COLOR, StudioView, part_color
+from studio.server.sensing_view import SensingView
 from studio.session import Replay
 
 SPEEDS = ("0.1x", "0.25x", "0.5x", "1x", "2x")
@@ -50,13 +51,14 @@ class Player:
         self.play_button.on_click(lambda _e: self.play())
         self.pause_button.on_click(lambda _e: self.pause())
         self.design_button.on_click(lambda _e: self.show_design())
+        self.sensing = SensingView(client)  # the estimator's markers and readout
         self._playing = threading.Event()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name=f"player-{client.client_id}", daemon=True)
         self._thread.start()
 
-    def load(self, replay: Replay) -> None:
-        """Show a new replay at t = 0 (replay mode), paused."""
+    def load(self, replay: Replay, sensor_overlay: Any | None = None) -> None:
+        """Show a new replay at t = 0 (replay mode), paused, with the estimator's view (`Session.sensor_overlay`)."""
         self.pause()
         with self._lock:
             self.replay = replay
@@ -68,6 +70,7 @@ class Player:
                 self._labels = [self.client.scene.add_label(f"/replay_labels/{i}", text,
                                                             position=pos * MM_TO_M)
                                 for i, (text, pos) in enumerate(replay.labels)]
+                self.sensing.load(sensor_overlay)
             t_end = float(replay.t_s[-1])
             self.time.max = max(t_end, 0.01)
             self.time.disabled = False
@@ -90,6 +93,7 @@ class Player:
                     for label in self._labels:
                         label.visible = True
                 self.view.replay.set_poses_wxyz(r.keys, r.positions_mm[k], r.wxyz[k])
+                self.sensing.show(t)
             self.frames_shown += 1
         if self.on_time is not None:
             self.on_time(float(t), not self._playing.is_set())
@@ -119,6 +123,7 @@ class Player:
             self.view.show_design(True)
             for label in self._labels:
                 label.visible = False
+            self.sensing.hide()
 
     def _loop(self) -> None:
         last = time.monotonic()

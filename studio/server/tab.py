@@ -532,7 +532,7 @@ class StudioTab:
         replay = self.session.replay
         assert replay is not None
         self.plots.set_series(traj.t_s, trajectory_series(traj))
-        self.player.load(replay)
+        self.player.load(replay, self.session.sensor_overlay())
         if replay.skipped:
             self.notify("Not shown in the replay", f"no meshes for: {', '.join(replay.skipped)}", color="yellow")
 
