@@ -29,6 +29,12 @@ def _val(v: float | None) -> float:
     return float("nan") if v is None else float(v)
 
 
+def _headroom(ax: Any, values: list[float]) -> None:
+    """From 0 to a fifth above the largest finite value (a flat line does not sit on the frame)."""
+    finite = [v for v in values if v == v]
+    ax.set_ylim(0, 1.2 * max(finite) if finite and max(finite) > 0 else 1.0)
+
+
 def sweep_png(rows: Sequence[Mapping[str, Any]], design_values: Mapping[str, float], title: str = "") -> bytes:
     """The sweep rows (`studio.detection.sweep_sensors`) as a 2 x N PNG; `design_values` marks the defaults."""
     fields = list(dict.fromkeys(str(r["field"]) for r in rows))
@@ -51,8 +57,8 @@ def sweep_png(rows: Sequence[Mapping[str, Any]], design_values: Mapping[str, flo
         twin.plot(x, [_val(r["width_error_mean_abs_mm"]) for r in sel], "s--", color="tab:orange",
                   label="width error mean |e| [mm]")
         twin.set_ylabel("width error [mm]", color="tab:orange")
-        twin.set_ylim(bottom=0)
-        bottom.set_ylim(bottom=0)
+        _headroom(twin, [_val(r["width_error_mean_abs_mm"]) for r in sel])
+        _headroom(bottom, [_val(r["delay_median_ms"]) for r in sel])
         for ax in (top, bottom):
             ax.set_xticks(x, labels)
             ax.grid(alpha=0.3)

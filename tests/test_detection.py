@@ -115,6 +115,24 @@ def test_studio_sensing_scores_a_real_close_trial_and_simulate_json_carries_the_
     assert sim["estimator"]["simulator_outcome"] == sim["outcome"] and sim["estimator"]["agrees"] is True
 
 
+def test_the_sweep_draws_as_a_png_with_a_column_per_encoder_field():
+    from studio.sensing_plot import sweep_png
+
+    rows = sweep_sensors([synthetic_trial(lift_s=1.2, duration_s=1.5)],
+                         values={"sensor_rate_hz": (200.0, 10.0), "sensor_noise_deg": (0.1, 2.0)})
+    png = sweep_png(rows, {"sensor_rate_hz": 200.0, "sensor_noise_deg": 0.1}, "title")
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    width = int.from_bytes(png[16:20], "big")
+    assert width == 2 * 420  # two fields, 4.2 in at 100 dpi each
+
+
+def test_studio_sensing_plot_needs_the_sweep_and_a_png_name(capsys, tmp_path):
+    assert main(["sensing", "--plot", str(tmp_path / "s.png"), "--workers", "0"]) == 2
+    assert "--sweep" in capsys.readouterr().err
+    assert main(["sensing", "--sweep", "--plot", str(tmp_path / "s.svg"), "--workers", "0"]) == 2
+    assert ".png" in capsys.readouterr().err
+
+
 def test_studio_sensing_refuses_an_unknown_object_and_zero_seeds_with_exit_2(capsys):
     assert main(["sensing", "--objects", "anvil", "--workers", "0"]) == 2
     assert "anvil" in capsys.readouterr().err

@@ -23,8 +23,10 @@ from studio.server.scene import MM_TO_M
 ESTIMATED_ON = (230, 40, 200)
 ESTIMATED_OFF = (150, 150, 150)
 TRUTH_COLOR = (220, 30, 60)
-ESTIMATED_RADIUS_M = 0.005
-TRUTH_RADIUS_M = 0.0035
+ESTIMATED_RADIUS_M = 0.006
+TRUTH_RADIUS_M = 0.004
+#: The width label sits in front of the grasp (the view looks along +y), not inside the object.
+LABEL_OFFSET_M = np.array([0.0, -0.06, 0.02])
 ROOT = "/sensing"
 
 
@@ -55,7 +57,7 @@ class SensingView:
         for r, text in enumerate(overlay.width_text):
             line = scene.add_line_segments(f"{ROOT}/width/{r}", np.zeros((1, 2, 3), dtype=np.float32),
                                            colors=ESTIMATED_ON, thickness=0.0015, visible=False)
-            label = scene.add_label(f"{ROOT}/width/{r}/label", text, visible=False)
+            label = scene.add_label(f"{ROOT}/width_label/{r}", text, visible=False, anchor="bottom-center")
             self.widths.append((line, label))
         self.readout.content = overlay.readout
 
@@ -80,7 +82,7 @@ class SensingView:
             shown = bool(np.all(np.isfinite(seg)))
             if shown:
                 line.points = (seg * MM_TO_M).astype(np.float32)[None]
-                label.position = seg.mean(axis=0) * MM_TO_M + np.array([0.0, 0.0, 0.012])
+                label.position = seg.mean(axis=0) * MM_TO_M + LABEL_OFFSET_M
             line.visible = shown
             label.visible = shown
 
