@@ -21,7 +21,8 @@ MAX_FUNCTION_LINES = 90
 ALLOWLIST = frozenset({"studio/sim/trial.py"})
 
 #: What a function may import: modules that load pybullet, MuJoCo, viser, dask or matplotlib.
-DEFERRED = ("studio.sim", "studio.server", "studio.session", "studio.detection", "distributed", "matplotlib")
+DEFERRED = ("studio.sim", "studio.server", "studio.session", "studio.detection", "studio.sensing_plot", "distributed",
+            "matplotlib")
 
 
 def _modules() -> list[tuple[str, ast.Module, int]]:

@@ -137,7 +137,7 @@ class SimulatePanel:
         replay = self.tab.session.replay
         assert replay is not None
         self.plots.set_series(traj.t_s, trajectory_series(traj))
-        self.player.load(replay)
+        self.player.load(replay, self.tab.session.sensor_overlay())
         if replay.skipped:
             self.tab.notify("Not shown in the replay", f"no meshes for: {', '.join(replay.skipped)}",
                             color="yellow")

@@ -11,6 +11,7 @@ import trimesh
 from objects.household import HouseholdObject
 from studio.design import MECHANISMS, GripperDesign
 from studio.errors import StudioError
+from studio.sensing_replay import SensorOverlay, sensor_overlay
 from studio.session.jobs import CancelFn, FractionFn, check_cancel
 from studio.session.replay import Replay, Run, arm_meshes_mm, build_replay
 from studio.session.scene import ScenePart
@@ -104,6 +105,11 @@ class SimulationPart(ScenePart):
     def replay(self) -> Replay | None:
         """The last simulation or comparison, ready to replay (None before the first)."""
         return self._replay
+
+    def sensor_overlay(self) -> SensorOverlay | None:
+        """The grasp estimator's view of the replay beside the simulator's, frame by frame
+        (`studio.sensing_replay.SensorOverlay`; None before a replay or for trials it does not read)."""
+        return None if self._replay is None else sensor_overlay(self._replay)
 
     @staticmethod
     def arm_meshes() -> dict[str, trimesh.Trimesh]:
