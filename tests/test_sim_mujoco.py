@@ -126,3 +126,43 @@ def test_compare_with_both_engines_prints_the_agreement(capsys):
     assert data["engine"] == "both" and data["total"] == 1
     assert len(data["disagreements"]) == data["total"] - data["agree"]
     assert main(["compare", "--engine", "both", "--objects", "tennis_ball", "--trial", "pick_place"]) == 2
+
+
+def test_records_grow_in_place_and_read_back_what_was_written():
+    from studio.sim.mujoco_record import Records
+
+    rec = Records({"t_s": (), "q_rad": (2, 2)}, rows=2)
+    for k in range(5):
+        i = rec.append()
+        rec.buf["t_s"][i] = 0.1 * k
+        rec.buf["q_rad"][i] = k
+    assert len(rec) == 5 and rec.column("t_s") == pytest.approx([0.0, 0.1, 0.2, 0.3, 0.4])
+    assert rec.last("q_rad").tolist() == [[4.0, 4.0], [4.0, 4.0]]
+    with pytest.raises(ValueError):
+        rec.column("t_s")[0] = 1.0  # a read-only view
+
+
+def test_chunked_stepping_gives_the_same_state_as_stepping_one_by_one():
+    """The fast path (`mj_step(nstep=…)`, records at 10 ms, a mount path) and a per-step Python loop are one physics."""
+    from studio.sim.mujoco_scene import MjScene
+    from studio.sim.trial import lift_mount_offset_m
+
+    scenes = [MjScene(DESIGN, get_object("tennis_ball"), seed=1) for _ in range(2)]
+    scenes[1].on_step = lambda s: None  # forces one mj_step call per step
+    for s in scenes:
+        s.set_motor(1.0)
+        s.run(0.3)
+    scenes[0].follow_mount(lift_mount_offset_m, scenes[0].t)
+    base, t0 = scenes[1].mount_pos.copy(), scenes[1].t
+
+    def mount(s):
+        s.place_mount(base + np.array(lift_mount_offset_m(s.t + s.dt - t0)))
+        s.t += s.dt
+
+    scenes[1].on_step = mount
+    for s in scenes:
+        s.run(0.1)
+    a, b = (s.trajectory("close", "held", "", {}) for s in scenes)
+    assert a.same_as(b)
+    assert np.array_equal(a.contact_force_n, b.contact_force_n) and len(a.t_s) == 40
+    assert np.array_equal(a.first_contact_t_s, b.first_contact_t_s, equal_nan=True)

@@ -26,6 +26,7 @@ from studio.gearmotor import SpoolDynamics
 from studio.mechanism import FingerMechanism, MotorModel
 from studio.sensors import HallEncoder
 from studio.sim.layout import MAX_HULL_VERTICES, ObjectModel, start_layout
+from studio.sim.mujoco_record import Records
 from studio.sim.outcome import Evidence, Verdict
 from studio.sim.trajectory import Trajectory
 
@@ -158,12 +159,19 @@ class MjScene:
         self.t = 0.0
         self.steps = 0
         self.on_step: Callable[[MjScene], None] | None = None
+        self._mount_path: tuple[Callable[[float], Sequence[float]], np.ndarray, float] | None = None
         self.first_t = np.full((2, 2), np.nan)
         self.first_p = np.full((2, 2, 3), np.nan)
+        self._untouched = True  # a finger link has not touched the object yet
         self.max_limit_violation_rad = 0.0
-        self._q_t: list[float] = []
-        self._q: list[np.ndarray] = []
-        self._rec: list[tuple[Any, ...]] = []
+        nb = len(self.body_names)
+        #: the raw state at every record instant (RECORD_PERIOD_S); `trajectory` derives the rest
+        self.records = Records({"t_s": (), "positions_m": (nb, 3), "wxyz": (nb, 4), "q_rad": (4,), "spool_q_rad": (2,),
+                                "spool_v_rad_s": (2,), "tendon_length_m": (2,), "actuator_force": (2,),
+                                "contact_force_n": (2, 2), "contact_point_m": (2, 2, 3),
+                                "palm_contact_force_n": ()})
+        #: the joint angles at every sensor period (the hall encoders' input)
+        self.sensor_records = Records({"t_s": (), "q_rad": (4,)}, rows=1024)
         self.close_evidence: Evidence | None = None  # what the closing showed (the lift classifies on it)
         self.verdict: Verdict | None = None  # the classifier's last verdict (in the trajectory's metadata)
 
@@ -258,11 +266,14 @@ class MjScene:
         rec_every = max(int(round(RECORD_PERIOD_S / self.dt)), 1)
         # chunks no longer than a sensor period, ending on every record instant
         sub = max(int(1.0 / (self.encoder.rate_hz * self.dt) + 1e-9), 1)
+        sensor = self.sensor_records
         done = 0
         while done < n:
             to_record = rec_every - self.steps % rec_every
             chunk = min(sub, n - done, to_record)
-            if self.on_step is None:
+            if self._mount_path is not None:
+                self._follow_mount(chunk)
+            elif self.on_step is None:
                 mujoco.mj_step(m, d, nstep=chunk)
             else:
                 for _ in range(chunk):
@@ -271,9 +282,10 @@ class MjScene:
             done += chunk
             self.steps += chunk
             self.t = self.steps * self.dt
-            self._q_t.append(self.t)
-            self._q.append(d.qpos[self._q_adr])
-            if np.isnan(self.first_t).any() and d.ncon:
+            k = sensor.append()
+            sensor.buf["t_s"][k] = self.t
+            np.take(d.qpos, self._q_adr, out=sensor.buf["q_rad"][k])
+            if self._untouched and d.ncon:
                 self._note_first_contacts()
             if self.steps % rec_every == 0:
                 self._record()
@@ -284,6 +296,23 @@ class MjScene:
                     raise JobCancelledError(f"trial cancelled at t = {self.t:.3f} s")
                 if stop is not None and stop(self):
                     return
+
+    def follow_mount(self, path: Callable[[float], Sequence[float]] | None, t0_s: float = 0.0) -> None:
+        """Move the mount along `path(t - t0_s)` (an (x, y, z) offset [m] from where it is now) at every
+        step of the following `run`s; None stops it."""
+        self._mount_path = None if path is None else (path, self.mount_pos.copy(), float(t0_s))
+
+    def _follow_mount(self, steps: int) -> None:
+        """`steps` physics steps with the mount placed on its path before each (at the step's end time)."""
+        assert self._mount_path is not None
+        path, base, t0 = self._mount_path
+        m, d, dt = self.model, self.data, self.dt
+        mount = d.mocap_pos[0]
+        for _ in range(steps):
+            x, y, z = path(self.t + dt - t0)
+            mount[0], mount[1], mount[2] = base[0] + x, base[1] + y, base[2] + z
+            self.t += dt  # the per-step clock inside a chunk (`run` sets it exactly after the chunk)
+            mujoco.mj_step(m, d)
 
     def _object_contacts(self) -> tuple[Any, np.ndarray, np.ndarray]:
         """(the contact list, indices of the contacts with the object, the other body of each)."""
@@ -310,6 +339,7 @@ class MjScene:
             if math.isnan(self.first_t[i, j]) and dist[k] < 0:
                 self.first_t[i, j] = self.t
                 self.first_p[i, j] = pos[k]
+        self._untouched = bool(np.isnan(self.first_t).any())
 
     def contact_forces(self) -> tuple[np.ndarray, np.ndarray, float]:
         """Summed normal force per finger link, force-weighted contact point, palm+knuckle force.
@@ -317,22 +347,22 @@ class MjScene:
         Computed once per physics step (the lift's stop test and the recorder both ask)."""
         if self._forces_at == self.steps and self._forces is not None:
             return self._forces
-        per_link: np.ndarray = np.zeros(4)
-        moment = np.zeros((4, 3))
+        force = np.zeros((2, 2))
+        point = np.full((2, 2, 3), np.nan)
         palm = 0.0
         if self.data.ncon:
             contact, idx, other = self._object_contacts()
-            fn = self._normal_forces(contact, idx)
-            roles = self._role[other]
-            finger = roles >= 0
-            per_link = np.bincount(roles[finger], weights=fn[finger], minlength=4).astype(float)
-            pos = contact.pos[idx[finger]] * fn[finger, None]
-            for c in range(3):
-                moment[:, c] = np.bincount(roles[finger], weights=pos[:, c], minlength=4)
-            palm = float(fn[self._is_palm[other]].sum())
-        force = per_link.reshape(2, 2)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            point = np.where(force[..., None] > 0, moment.reshape(2, 2, 3) / force[..., None], np.nan)
+            if len(idx):
+                fn = self._normal_forces(contact, idx)
+                roles = self._role[other]
+                finger = roles >= 0
+                r, f = roles[finger], fn[finger]
+                per_link, moment = force.reshape(4), np.zeros((4, 3))
+                np.add.at(per_link, r, f)
+                np.add.at(moment, r, contact.pos[idx[finger]] * f[:, None])
+                on = per_link > 0
+                point.reshape(4, 3)[on] = moment[on] / per_link[on, None]
+                palm = float(fn[self._is_palm[other]].sum())
         self._forces, self._forces_at = (force, point, palm), self.steps
         return self._forces
 
@@ -363,16 +393,26 @@ class MjScene:
     # ---------------------------------------------------------------- records and checks
 
     def _record(self) -> None:
-        """Keep the raw state of this instant; `trajectory` derives the rest at once."""
-        d = self.data
+        """Write the raw state of this instant into `records`; `trajectory` derives the rest at once."""
+        d, rec = self.data, self.records
         cf, cp, palm = self.contact_forces()
-        self._rec.append((self.t, d.xpos[self._body_ids], d.xquat[self._body_ids], d.qpos[self._q_adr],
-                          d.qpos[self._spool_q], d.qvel[self._spool_v], d.ten_length[self._tendon],
-                          d.actuator_force[:2].copy(), cf, cp, palm))
+        k = rec.append()
+        b = rec.buf
+        b["t_s"][k] = self.t
+        np.take(d.xpos, self._body_ids, axis=0, out=b["positions_m"][k])
+        np.take(d.xquat, self._body_ids, axis=0, out=b["wxyz"][k])
+        np.take(d.qpos, self._q_adr, out=b["q_rad"][k])
+        np.take(d.qpos, self._spool_q, out=b["spool_q_rad"][k])
+        np.take(d.qvel, self._spool_v, out=b["spool_v_rad_s"][k])
+        np.take(d.ten_length, self._tendon, out=b["tendon_length_m"][k])
+        b["actuator_force"][k] = d.actuator_force[:2]
+        b["contact_force_n"][k] = cf
+        b["contact_point_m"][k] = cp
+        b["palm_contact_force_n"][k] = palm
 
     def _check_divergence(self) -> None:
         d = self.data
-        _, pos, _, q, *_ = self._rec[-1]
+        pos, q = self.records.last("positions_m"), self.records.last("q_rad")
         qd = d.qvel[self._v_adr]
         if not (np.isfinite(d.qvel).all() and np.isfinite(pos).all()):
             raise SimulationError(f"diverged at t = {self.t:.3f} s: a MuJoCo state is not finite")
@@ -409,10 +449,12 @@ class MjScene:
 
     def _recorded_series(self) -> dict[str, np.ndarray]:
         """The Trajectory's arrays from the raw records (drive quantities as in `studio.sim.actuation`)."""
-        if not self._rec:
+        if not len(self.records):
             self._record()
-        cols = list(zip(*self._rec, strict=True))
-        t, pos, quat, q, spool_q, spool_v, ten_len, act = (np.array(c) for c in cols[:8])
+        col = self.records.column
+        t, q, spool_q, spool_v, ten_len, act = (np.array(col(k)) for k in (
+            "t_s", "q_rad", "spool_q_rad", "spool_v_rad_s", "tendon_length_m", "actuator_force"))
+        pos, quat = np.array(col("positions_m")), np.array(col("wxyz"))
         kt = self.design.tendon_stiffness_n_per_mm
         force = kt * 1e3 * np.maximum(self._tendon_rest_m - ten_len, 0.0)
         carriage = self.design.spool_radius_mm * spool_q - force / kt
@@ -426,15 +468,14 @@ class MjScene:
         current = np.vectorize(self.motor.current_a)(torque_nmm) if torque_nmm.size else torque_nmm
         return {"t_s": t, "positions_m": pos, "wxyz": quat, "q_rad": q.reshape(-1, 2, 2), "tendon_force_n": force,
                 "carriage_mm": carriage, "motor_speed_rad_s": spool_v, "motor_current_a": current,
-                "contact_force_n": np.array(cols[8]), "contact_point_m": np.array(cols[9]),
-                "palm_contact_force_n": np.array(cols[10])}
+                **{k: np.array(col(k)) for k in ("contact_force_n", "contact_point_m", "palm_contact_force_n")}}
 
     def trajectory(self, trial: str, outcome: str, reason: str, metrics: dict[str, float]) -> Trajectory:
         series = self._recorded_series()
         t = series["t_s"]
-        q_t = np.array(self._q_t)
+        q_t = np.array(self.sensor_records.column("t_s"))
         if len(q_t):
-            sensor = self.encoder.hold(q_t, np.array(self._q).reshape(-1, 4), seed=self.seed)
+            sensor = self.encoder.hold(q_t, np.array(self.sensor_records.column("q_rad")), seed=self.seed)
             idx = np.clip(np.searchsorted(q_t, t + 1e-9, side="right") - 1, 0, len(q_t) - 1)
             sensor_rec = sensor[idx].reshape(-1, 2, 2)
         else:

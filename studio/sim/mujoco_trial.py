@@ -41,13 +41,14 @@ TRIALS = ("close", "lift")
 def _contact_lost_s(scene: MjScene, motor_start_s: float) -> float | None:
     """Seconds after the motor started when the fingers last lost all contact with the object (at the
     record rate); None if a finger touches at the end or none ever did (as the pybullet scene's)."""
-    if not scene._rec:
+    rec = scene.records
+    if not len(rec):
         return None
-    touching = np.array([float(np.sum(r[8])) > PRESS_FORCE_N for r in scene._rec])
+    touching = rec.column("contact_force_n").reshape(len(rec), -1).sum(axis=1) > PRESS_FORCE_N
     if touching[-1] or not touching.any():
         return None
     last = int(np.flatnonzero(touching)[-1])
-    return float(scene._rec[last + 1][0] - motor_start_s)
+    return float(rec.column("t_s")[last + 1] - motor_start_s)
 
 
 def _verdict(scene: MjScene, ev: Evidence, metrics: dict[str, float]) -> tuple[str, str, dict[str, float]]:
@@ -95,23 +96,18 @@ def lift_in_mujoco(scene: MjScene, progress: ProgressFn | None = None,
     """Lift the closed gripper, shake it, hold; classify again with the lift, the slip and the squeeze at the end."""
     rel0 = scene.object_in_palm()
     z0 = float(scene.object_pose()[0][2])
-    base = scene.mount_pos.copy()
     t0 = scene.t
-
-    def mount(s: MjScene) -> None:
-        s.place_mount(base + np.array(lift_mount_offset_m(s.t + s.dt - t0)))
-        s.t += s.dt  # the per-step clock inside a chunk (`run` sets it exactly after the chunk)
 
     def stop(s: MjScene) -> bool:
         if lift_dropped(float(s.object_pose()[0][2]), z0, s.t - t0, fingers_pressing(s.contact_forces()[0])):
             return s.t - t0 > LIFT_S
         return False
 
-    scene.on_step = mount
+    scene.follow_mount(lift_mount_offset_m, t0)
     try:
         scene.run(LIFT_S + SHAKE_S + HOLD_S, stop=stop, progress=progress, cancel=cancel)
     finally:
-        scene.on_step = None
+        scene.follow_mount(None)
     slip = float(np.linalg.norm(scene.object_in_palm() - rel0)) * 1e3
     lifted_mm = (float(scene.object_pose()[0][2]) - z0) * 1e3
     force, _, _ = scene.contact_forces()

@@ -62,15 +62,8 @@ def one_mujoco_round(design: GripperDesign, obj: object, sim_seconds: float,
     c1 = time.process_time()
     mj_trial.close_in_mujoco(scene)
     remaining = sim_seconds - scene.t
-    if remaining > 0:
-        base = scene.mount_pos.copy()
-        t_lift = scene.t
-
-        def mount(s: MjScene) -> None:
-            s.place_mount(base + (0.0, 0.0, sim_trial.lift_mount_offset_m(s.t + s.dt - t_lift)[2]))
-            s.t += s.dt
-
-        scene.on_step = mount
+    if remaining > 0:  # the mount rises as in the lift trial
+        scene.follow_mount(lambda tau: (0.0, 0.0, sim_trial.lift_mount_offset_m(tau)[2]), scene.t)
         scene.run(remaining)
     t2 = time.perf_counter()
     return t1 - t0, t2 - t1, time.process_time() - c1, scene.steps
