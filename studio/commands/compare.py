@@ -21,6 +21,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "reason. --out DIR writes comparison.csv and comparison.md.")
     add_design_options(p)
     p.add_argument("--objects", default="all", metavar="all|NAME,…", help="library objects (default: all)")
+    p.add_argument("--grasp", metavar="POOL.npz:K|all", default=None,
+                   help="start from planned grasp K (or every grasp) of a saved pool (`studio plan --out`) on the "
+                   "--objects instead of the approach preset; a table row per grasp, 'object#K'")
     p.add_argument("--mechanisms", default="all", metavar="all|M,…", help=f"from {', '.join(MECHANISMS)}")
     p.add_argument("--trial", choices=("close", "lift", "pick_place"), default="lift")
     p.add_argument("--approach", choices=("top", "side"), default="top",
@@ -72,7 +75,7 @@ def _compare(args: argparse.Namespace) -> int:
     with progress_bar(f"compare {args.trial}", enabled=not args.json) as update:
         result = compare(design, objects, mechanisms, trial=args.trial, seeds=range(args.seed, args.seed + args.seeds),
                          workers=args.workers, approach=args.approach, verify=args.verify,
-                         progress=update, engine=args.engine)
+                         progress=update, engine=args.engine, grasps=args.grasp)
     files = {k: str(v) for k, v in result.save(args.out).items()} if args.out else {}
     data = {"trial": result.trial, "approach": result.approach, "engine": args.engine, "objects": result.objects,
             "mechanisms": result.mechanisms, "counts": result.counts(), "verify": result.verify,
@@ -94,15 +97,17 @@ def _cross_check(args: argparse.Namespace, design: Any, objects: list[str], mech
     with progress_bar(f"cross-check {args.trial}", enabled=not args.json) as update:
         result = cross_check(design, objects, mechanisms, trial=args.trial,
                              seeds=range(args.seed, args.seed + args.seeds), workers=args.workers,
-                             approach=args.approach, progress=update)
+                             approach=args.approach, progress=update, grasps=args.grasp, verify=args.verify)
     agree, total = result.agreement()
     summary = result.summary()
     files = {"summary": str(write_atomic(Path(args.out) / "crosscheck.txt", summary + "\n"))} if args.out else {}
     data = {"trial": result.trial, "engine": "both", "agree": agree, "total": total,
             "squeeze_ratio_mujoco_over_pybullet": result.squeeze_ratio(), "rows": result.rows,
+            "verify": args.verify, "marginal": result.marginal(), "grasps": args.grasp,
             "disagreements": [{"object": d.object_name, "mechanism": d.mechanism, "seed": d.seed,
                                "outcome": d.outcome, "half_step": d.halved, "squeeze_n": d.squeeze_n,
-                               "cause": d.cause, "reason": d.reason} for d in result.disagreements],
+                               "contact_lost_s": d.contact_lost_s, "cause": d.cause, "reason": d.reason}
+                              for d in result.disagreements],
             "files": files}
     emit(args, data, summary + "".join(f"\nwrote {v}" for v in files.values()))
     return 0

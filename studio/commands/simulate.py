@@ -107,7 +107,7 @@ def _simulate_grasps(args: argparse.Namespace) -> int:
         design = apply_overrides(base, args.overrides or [])
         try:
             traj = run_trial(design, start.obj(), args.trial, mechanism=args.mechanism, seed=args.seed,
-                             verify=args.verify, start=start)
+                             verify=args.verify, start=start, engine=args.engine)
         except SimulationError as exc:
             if not many:
                 raise

@@ -20,7 +20,7 @@ from studio.design import MECHANISMS, GripperDesign, write_atomic
 from studio.errors import SimulationError, StudioError
 from studio.sim.outcome import OUTCOME_CLASSES
 
-COLUMNS = ("object", "mass_g", "mechanism", "engine", "trial", "approach", "seed", "outcome", "reason",
+COLUMNS = ("object", "mass_g", "mechanism", "engine", "trial", "approach", "seed", "grasp", "outcome", "reason",
            "first_contact", "squeeze_n_finger_0", "squeeze_n_finger_1", "approach_displacement_mm",
            "displacement_mm", "contact_lost_s", "slip_mm", "lifted_mm", "verify_outcomes", "limit_violation_rad",
            "sim_s", "error")
@@ -41,6 +41,7 @@ class Cell:
     engine: str = "pybullet"
     time_step_s: float | None = None  # None: the engine's recipe
     verify: bool = False
+    grasp: str | None = None  # "POOL.npz:K": start from planned grasp K (object_name is then its label)
 
 
 def run_cell(cell: Cell) -> dict[str, Any]:
@@ -50,12 +51,15 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     from studio.sim.trial import run_trial
 
     design = design_from_mapping(cell.design)
-    obj = get_object(cell.object_name)
+    start = planned_start(cell.grasp) if cell.grasp else None
+    obj = start.obj() if start is not None else get_object(cell.object_name)
     row: dict[str, Any] = {"object": cell.object_name, "mass_g": obj.mass_g, "mechanism": cell.mechanism,
-                           "engine": cell.engine, "trial": cell.trial, "approach": cell.approach, "seed": cell.seed}
+                           "engine": cell.engine, "trial": cell.trial,
+                           "approach": "planned" if start is not None else cell.approach, "seed": cell.seed,
+                           "grasp": start.index if start is not None else ""}
     try:
         traj = run_trial(design, obj, cell.trial, mechanism=cell.mechanism, seed=cell.seed, approach=cell.approach,
-                         engine=cell.engine, time_step_s=cell.time_step_s, verify=cell.verify)
+                         engine=cell.engine, time_step_s=cell.time_step_s, verify=cell.verify, start=start)
     except SimulationError as exc:
         row.update(outcome="error", reason="", error=str(exc))
         return row
@@ -76,6 +80,28 @@ def run_cell(cell: Cell) -> dict[str, Any]:
         sim_s=round(float(traj.t_s[-1]), 2), error="", time_step_s=float(traj.metadata["time_step_s"]),
         squeeze_n_fingers=(m.get("squeeze_n_finger_0", 0.0), m.get("squeeze_n_finger_1", 0.0)))
     return row
+
+
+def planned_start(spec: str) -> Any:
+    """The GraspStart of 'POOL.npz:K' (one grasp)."""
+    from studio.sim.grasp_start import GraspStart, parse_grasp_spec
+
+    pool, indices, path = parse_grasp_spec(spec)
+    return GraspStart.from_pool(pool, indices[0], source=path)
+
+
+def planned_cells(spec: str, objects: Sequence[str] | None = None) -> list[tuple[str, str]]:
+    """(label 'object#K', 'POOL.npz:K') for every grasp 'POOL.npz:all' or 'POOL.npz:K' names, optionally only
+    those on `objects`."""
+    from studio.sim.grasp_start import parse_grasp_spec
+
+    pool, indices, path = parse_grasp_spec(spec)
+    out = []
+    for k in indices:
+        name = pool.object_names[int(pool.object_index[k])]
+        if objects is None or name in objects:
+            out.append((f"{name}#{k}", f"{path}:{k}"))
+    return out
 
 
 @dataclass(frozen=True)
@@ -170,7 +196,7 @@ class Comparison:
 def compare(design: GripperDesign, objects: Sequence[str], mechanisms: Sequence[str] = MECHANISMS, *,
             trial: str = "lift", seeds: Sequence[int] = (0,), workers: int | None = None,
             progress: Callable[[int, int], None] | None = None, approach: str = "top",
-            verify: bool = False, engine: str = "pybullet") -> Comparison:
+            verify: bool = False, engine: str = "pybullet", grasps: str | None = None) -> Comparison:
     """Run every mechanism on every object and collect the table.
 
     Args:
@@ -184,6 +210,8 @@ def compare(design: GripperDesign, objects: Sequence[str], mechanisms: Sequence[
         verify: rerun every cell at half the time step and twice the solver iterations; cells whose
             outcome changes are `marginal` (`studio.sim.verify`).
         engine: "pybullet" or "mujoco" (`studio.sim.crosscheck` runs both).
+        grasps: "POOL.npz:all" or "POOL.npz:K": start from these planned grasps (of `objects` only) instead
+            of the approach preset; the table's rows are then 'object#K'.
         progress: `progress(done, total)` after each cell.
     """
     from studio.engine import make_runner
@@ -191,8 +219,9 @@ def compare(design: GripperDesign, objects: Sequence[str], mechanisms: Sequence[
     bad = [m for m in mechanisms if m not in MECHANISMS]
     if bad:
         raise StudioError(f"mechanism {bad[0]!r} is unknown; choose from: {', '.join(MECHANISMS)}")
-    cells = [Cell(design.to_dict(), o, m, trial, sd, approach, engine, verify=verify)
-             for o in objects for m in mechanisms for sd in seeds]
+    starts = planned_cells(grasps, objects) if grasps else [(o, None) for o in objects]
+    cells = [Cell(design.to_dict(), o, m, trial, sd, approach, engine, verify=verify, grasp=g)
+             for o, g in starts for m in mechanisms for sd in seeds]
     with make_runner(workers=workers) as runner:
         rows = runner.map(run_cell, cells, progress=progress)
-    return Comparison(list(rows), list(objects), list(mechanisms), trial, approach, verify)
+    return Comparison(list(rows), [o for o, _ in starts], list(mechanisms), trial, approach, verify)

@@ -113,11 +113,13 @@ class MjScene:
         seed: seeds the placement jitter (the same draws as pybullet's scene) and the sensor noise.
         approach: "top" or "side" (see `studio.sim.layout.start_layout`).
         recipe: integrator, step and solver (`cad.mjcf.Recipe`); `time_step_s` overrides its step.
+        gripper_pose: (position_m, wxyz) of the palm frame (a planned grasp); default from `start_layout`.
     """
 
     def __init__(self, design: GripperDesign, obj: Any | None, *, mechanism: str | None = None, seed: int = 0,
                  approach: str = "top", recipe: Recipe = DEFAULT_RECIPE, time_step_s: float | None = None,
-                 object_xy_m: Sequence[float] = (0.0, 0.0), jitter: bool = True) -> None:
+                 object_xy_m: Sequence[float] = (0.0, 0.0), jitter: bool = True,
+                 gripper_pose: tuple[Sequence[float], Sequence[float]] | None = None) -> None:
         self.design = design
         self.mechanism = mechanism or design.mechanism
         if self.mechanism not in MECHANISMS:
@@ -145,12 +147,16 @@ class MjScene:
         self.dt = float(self.model.opt.timestep)
         self._index_model()
         self.data.qpos[self._q_adr] = np.tile(design.open_stops_rad, 2)  # the fingers start on their open stops
-        self.mount_pos = np.array(layout.palm_position_m, dtype=float)
-        self.mount_wxyz = tuple(float(v) for v in layout.palm_wxyz)
+        pose = gripper_pose if gripper_pose is not None else (layout.palm_position_m, layout.palm_wxyz)
+        self.mount_pos = np.array(pose[0], dtype=float)
+        self.mount_wxyz = tuple(float(v) for v in pose[1])
         self._palm_qadr = int(self.model.jnt_qposadr[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT,
                                                                        "palm_free")])
         self.place_mount(self.mount_pos, move_palm=True)
-        self._clear_the_table()
+        if gripper_pose is None:
+            self._clear_the_table()
+        else:
+            mujoco.mj_forward(self.model, self.data)
         self.mech = FingerMechanism.from_design(design, self.mechanism)
         self.motor = MotorModel.from_design(design)
         self.spool = SpoolDynamics.from_design(design)
@@ -216,6 +222,10 @@ class MjScene:
         self._forces: tuple[np.ndarray, np.ndarray, float] | None = None
         self._forces_at = -1
         self._object_body = bid("object") if self.object_model is not None else -2
+        #: the object's body id (−2 in a free-air scene) and which bodies belong to the gripper
+        self.object_body_id = self._object_body
+        self.gripper_body_mask = np.zeros(m.nbody, dtype=bool)
+        self.gripper_body_mask[self._body_ids[:11]] = True
         # [object geom, phalanx geom] -> the phalanx's role, −1 for every other pair
         self._geom_object_role = np.full((m.ngeom, m.ngeom), -1, dtype=int)
         on_object = self._geom_body == self._object_body

@@ -136,6 +136,15 @@ def run_mujoco_trial(design: GripperDesign, obj: Any, trial: str = "close", *, m
                               "(pick_place needs the pybullet arm)")
     scene = MjScene(design, obj, mechanism=mechanism, seed=seed, approach=approach, recipe=recipe,
                     time_step_s=time_step_s)
+    return run_in_scene(scene, trial, progress, cancel)
+
+
+def run_in_scene(scene: MjScene, trial: str, progress: ProgressFn | None = None,
+                 cancel: CancelFn | None = None) -> Trajectory:
+    """Close (and lift) in a built scene and return its Trajectory."""
+    if trial not in TRIALS:
+        raise SimulationError(f"trial {trial!r} is not available in MuJoCo; choose one of: {', '.join(TRIALS)} "
+                              "(pick_place needs the pybullet arm)")
     outcome, reason, metrics = close_in_mujoco(scene, _progress_slice(progress, 0.0, 0.5 if trial == "lift" else 1.0),
                                                cancel)
     if trial == "lift":

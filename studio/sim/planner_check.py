@@ -1,4 +1,4 @@
-"""The planner's contact prediction against pybullet close trials (SI in the world, mm in the object frame).
+"""The planner's contact prediction against pybullet or MuJoCo close trials (SI in the world, mm in the object frame).
 
 For a deterministic sample of planned grasps per object, the gripper is put at the planned pose
 in the simulation (no placement jitter) and closed to motor stall on the free object; the
@@ -31,6 +31,7 @@ from studio.design import GripperDesign
 from studio.errors import SimulationError
 from studio.grasp.planner import Grasp, object_name, plan_grasps
 from studio.sim.layout import StartLayout, start_layout
+from studio.sim.trajectory import ENGINES
 from studio.sim.trial import CONTACT_FORCE_N, SETTLE_S, Scene, _close
 
 #: The four finger links in the order used by every array here (finger-major, proximal first).
@@ -216,6 +217,7 @@ class PlannerCheck:
     mechanism: str
     objects: tuple[str, ...]
     seconds: float = 0.0
+    engine: str = "pybullet"
 
     def summary(self) -> dict[str, Any]:
         rows = self.rows
@@ -248,7 +250,7 @@ class PlannerCheck:
                                        "max": float(disp.max()) if len(disp) else math.nan},
             "contact_error_mm": {"count": int(len(errs)), "median": _pct(errs, 50), "p90": _pct(errs, 90),
                                  "inplane_median": _pct(errs_plane, 50), "inplane_p90": _pct(errs_plane, 90)},
-            "outcomes": outcomes, "seconds": self.seconds,
+            "outcomes": outcomes, "seconds": self.seconds, "engine": self.engine,
         }
 
     def to_dict(self) -> dict[str, Any]:
@@ -260,7 +262,8 @@ class PlannerCheck:
         s = self.summary()
         la, le = s["links_at_stall"], s["links_ever_touched"]
         why = ", ".join(f"{k}: {v}" for k, v in s["skipped_reasons"].items())
-        lines = [f"Planner vs pybullet close: {s['num_compared']} grasps compared ({s['mechanism']}, seed {s['seed']}, "
+        lines = [f"Planner vs {self.engine} close: {s['num_compared']} grasps compared ({s['mechanism']}, "
+                 f"seed {s['seed']}, "
                  f"{s['grasps_per_object']} sampled of {s['planned_per_object']} planned per object), "
                  f"{s['num_skipped']} skipped" + (f" ({why})" if why else "") + ".", "",
                  "| link | agreement (at stall) | both | planner only | sim only | neither "
@@ -316,50 +319,59 @@ def _run_one(design: GripperDesign, obj: Any, layout: StartLayout, grasp: Grasp,
         if why is not None:
             return Skipped(name, index, why)
         start_pen = _penetration_m(scene, scene.object_id) * 1e3
-        p0, q0 = scene.object_pose()
-        try:
-            outcome, reason, metrics = _close(scene, None, None)
-        except SimulationError as exc:
-            return Skipped(name, index, f"simulation diverged: {exc}")
-        p1, q1 = scene.object_pose()
-        force, point, _ = scene.contact_forces()
-        q_sim = np.array(scene.q_full[-4:]).reshape(2, 2)
-        sim_links = tuple(_link_name(i, j) for i in range(2) for j in range(2) if force[i, j] > CONTACT_FORCE_N)
-        touched = tuple(_link_name(i, j) for i in range(2) for j in range(2) if np.isfinite(scene.first_t[i, j]))
-        # contact locations in the object's frame at stall, against the planner's
-        R1 = Rotation.from_quat([q1[1], q1[2], q1[3], q1[0]])
-        errors: dict[str, float] = {}
-        inplane: dict[str, float] = {}
-        R_g = np.asarray(grasp.object_T_gripper)[:3, :3]
-        planned = {_link_name(f, k): p for f, k, p in zip(grasp.contact_finger, grasp.contact_link,
-                                                           grasp.contact_points_mm, strict=True)}
-        for i in range(2):
-            for j in range(2):
-                ln = _link_name(i, j)
-                if ln in planned and ln in sim_links:
-                    local = R1.inv().apply(point[i, j] - p1) * 1e3
-                    e = R_g.T @ (local - planned[ln])
-                    errors[ln] = float(np.linalg.norm(e))
-                    inplane[ln] = float(math.hypot(e[0], e[2]))
-        rot = Rotation.from_quat([q0[1], q0[2], q0[3], q0[0]]).inv() * R1
-        return CheckRow(
-            object=name, grasp_index=index, planner_links=tuple(sorted({_link_name(f, k) for f, k in
-                                                                        zip(grasp.contact_finger, grasp.contact_link,
-                                                                            strict=True)})),
-            sim_links=sim_links, sim_touched=touched, q_planner_rad=np.array(grasp.q_final_rad, dtype=float),
-            q_sim_rad=q_sim, object_displacement_mm=float(np.linalg.norm(p1 - p0)) * 1e3,
-            object_rotation_deg=float(np.degrees(rot.magnitude())), outcome=outcome, reason=reason,
-            start_penetration_mm=start_pen, contact_error_mm=errors, contact_error_inplane_mm=inplane,
-            close_time_s=float(metrics.get("close_time_s", scene.t - SETTLE_S)),
-            q_planner_contact_rad=planner_first_touch_q(grasp), q_sim_contact_rad=sim_first_touch_q(scene))
+        return measure_row(grasp, index, scene, start_pen, lambda: _close(scene, None, None),
+                           lambda: np.array(scene.q_full[-4:]).reshape(2, 2), lambda: sim_first_touch_q(scene))
     finally:
         scene.close_world()
 
 
+def measure_row(grasp: Grasp, index: int, scene: Any, start_penetration_mm: float,
+                close: Callable[[], tuple[str, str, dict[str, float]]], q_stall: Callable[[], np.ndarray],
+                q_first_touch: Callable[[], np.ndarray]) -> CheckRow | Skipped:
+    """Close a scene built at the planned pose (either engine's: `object_pose`, `contact_forces`, `first_t`)
+    and compare what it did with the planner's prediction."""
+    name = grasp.object_name
+    p0, q0 = scene.object_pose()
+    try:
+        outcome, reason, metrics = close()
+    except SimulationError as exc:
+        return Skipped(name, index, f"simulation diverged: {exc}")
+    p1, q1 = scene.object_pose()
+    force, point, _ = scene.contact_forces()
+    sim_links = tuple(_link_name(i, j) for i in range(2) for j in range(2) if force[i, j] > CONTACT_FORCE_N)
+    touched = tuple(_link_name(i, j) for i in range(2) for j in range(2) if np.isfinite(scene.first_t[i, j]))
+    # contact locations in the object's frame at stall, against the planner's
+    R1 = Rotation.from_quat([q1[1], q1[2], q1[3], q1[0]])
+    errors: dict[str, float] = {}
+    inplane: dict[str, float] = {}
+    R_g = np.asarray(grasp.object_T_gripper)[:3, :3]
+    planned = {_link_name(f, k): p for f, k, p in zip(grasp.contact_finger, grasp.contact_link,
+                                                       grasp.contact_points_mm, strict=True)}
+    for i in range(2):
+        for j in range(2):
+            ln = _link_name(i, j)
+            if ln in planned and ln in sim_links:
+                local = R1.inv().apply(point[i, j] - p1) * 1e3
+                e = R_g.T @ (local - planned[ln])
+                errors[ln] = float(np.linalg.norm(e))
+                inplane[ln] = float(math.hypot(e[0], e[2]))
+    rot = Rotation.from_quat([q0[1], q0[2], q0[3], q0[0]]).inv() * R1
+    return CheckRow(
+        object=name, grasp_index=index, planner_links=tuple(sorted({_link_name(f, k) for f, k in
+                                                                    zip(grasp.contact_finger, grasp.contact_link,
+                                                                        strict=True)})),
+        sim_links=sim_links, sim_touched=touched, q_planner_rad=np.array(grasp.q_final_rad, dtype=float),
+        q_sim_rad=q_stall(), object_displacement_mm=float(np.linalg.norm(p1 - p0)) * 1e3,
+        object_rotation_deg=float(np.degrees(rot.magnitude())), outcome=outcome, reason=reason,
+        start_penetration_mm=start_penetration_mm, contact_error_mm=errors, contact_error_inplane_mm=inplane,
+        close_time_s=float(metrics.get("close_time_s", scene.t - SETTLE_S)),
+        q_planner_contact_rad=planner_first_touch_q(grasp), q_sim_contact_rad=q_first_touch())
+
+
 def check_planner(design: GripperDesign, objects: Sequence[Any], *, grasps_per_object: int, seed: int = 0,
                   mechanism: str | None = None, progress: ProgressFn | None = None, planned_per_object: int = 42,
-                  approach: str = "top") -> PlannerCheck:
-    """Compare the planner's contact prediction with pybullet close trials.
+                  approach: str = "top", engine: str = "pybullet") -> PlannerCheck:
+    """Compare the planner's contact prediction with close trials in pybullet or MuJoCo.
 
     Args:
         design: the gripper design.
@@ -371,6 +383,7 @@ def check_planner(design: GripperDesign, objects: Sequence[Any], *, grasps_per_o
         progress: called with (trials done, trials wanted).
         planned_per_object: grasps planned per object to sample from (the pool's --per-object).
         approach: the simulation's placement rule ("top": elongated objects laid on their side).
+        engine: "pybullet" or "mujoco" (`studio.sim.mujoco_planned`); the same rows and summary.
     """
     import time
 
@@ -378,6 +391,13 @@ def check_planner(design: GripperDesign, objects: Sequence[Any], *, grasps_per_o
 
     if grasps_per_object < 1:
         raise SimulationError(f"grasps_per_object={grasps_per_object} must be at least 1")
+    if engine not in ENGINES:
+        raise SimulationError(f"engine {engine!r} is unknown; choose one of: {', '.join(ENGINES)}")
+    run_one = _run_one
+    if engine == "mujoco":
+        from studio.sim.mujoco_planned import run_planned_close  # mujoco only with the engine
+
+        run_one = run_planned_close
     mech = mechanism or design.mechanism
     start = time.perf_counter()
     objs = [get_object(o) if isinstance(o, str) else o for o in objects]
@@ -403,7 +423,7 @@ def check_planner(design: GripperDesign, objects: Sequence[Any], *, grasps_per_o
         for idx in _sample(grasps, seed, name):
             if got >= grasps_per_object:
                 break
-            res = _run_one(design, obj, layout, grasps[idx], idx, mech, seed, approach)
+            res = run_one(design, obj, layout, grasps[idx], idx, mech, seed, approach)
             if isinstance(res, Skipped):
                 skipped.append(res)
                 continue
@@ -414,4 +434,4 @@ def check_planner(design: GripperDesign, objects: Sequence[Any], *, grasps_per_o
                 progress(done, wanted)
         done += grasps_per_object - got
     return PlannerCheck(rows, skipped, grasps_per_object, planned_per_object, seed, mech, names,
-                        time.perf_counter() - start)
+                        time.perf_counter() - start, engine)

@@ -692,20 +692,21 @@ def _run_mujoco(design: GripperDesign, obj: Any, trial: str, *, mechanism: str |
     import dataclasses
 
     from cad.mjcf import DEFAULT_RECIPE
+    from studio.sim.mujoco_planned import run_planned_trial
     from studio.sim.mujoco_trial import run_mujoco_trial
 
-    if start is not None:
-        raise SimulationError("a planned grasp (--grasp) starts in pybullet only; the MuJoCo trial takes "
-                              "the top and side presets")
     base = DEFAULT_RECIPE if solver_iterations is None else dataclasses.replace(
         DEFAULT_RECIPE, iterations=int(solver_iterations))
     if base.iterations < 1:
         raise SimulationError(f"solver_iterations={base.iterations} must be at least 1")
 
     def once(step_s: float, iterations: int) -> Trajectory:
+        recipe = dataclasses.replace(base, iterations=iterations)
+        if start is not None:  # a planned grasp: the pose of the pool, the object as planned
+            return run_planned_trial(design, start, trial, mechanism=mechanism, seed=seed, progress=progress,
+                                     cancel=cancel, recipe=recipe, time_step_s=step_s)
         return run_mujoco_trial(design, obj, trial, mechanism=mechanism, seed=seed, progress=progress, cancel=cancel,
-                                approach=approach, recipe=dataclasses.replace(base, iterations=iterations),
-                                time_step_s=step_s)
+                                approach=approach, recipe=recipe, time_step_s=step_s)
 
     dt = base.timestep_s if time_step_s is None else float(time_step_s)
     if verify:
