@@ -159,3 +159,33 @@ def test_plan_without_the_flag_does_not_import_pybullet():
             "assert rc == 0; assert 'pybullet' not in sys.modules, 'pybullet imported'")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
+
+
+def test_the_check_runs_in_mujoco_from_the_same_planned_pose(bottle_check):
+    """engine="mujoco": the same sampled grasp, the palm at the same planned pose, the same row format."""
+    from studio.sim.mujoco_planned import planned_scene, start_refusal
+
+    mj = check_planner(GripperDesign(), [BOTTLE], grasps_per_object=1, seed=0, engine="mujoco")
+    assert mj.engine == "mujoco" and "Planner vs mujoco close" in mj.markdown()
+    assert len(mj.rows) == 1
+    row, ref = mj.rows[0], bottle_check.rows[0]
+    assert (row.grasp_index, row.planner_links) == (ref.grasp_index, ref.planner_links)
+    assert set(row.to_dict()) == set(ref.to_dict())
+    design, obj = GripperDesign(), get_object(BOTTLE)
+    layout = start_layout(design, obj, rng=None)
+    grasp = plan_grasps(design, layout.placed, num_grasps=42, seed=0, mechanism=design.mechanism)[row.grasp_index]
+    scene = planned_scene(design, obj, layout, grasp, approach="top")
+    assert start_refusal(scene) is None
+    assert np.allclose(scene.data.xpos[scene.gripper_body_ids[0]], world_T_gripper(layout, grasp)[:3, 3], atol=1e-6)
+
+
+def test_a_mujoco_start_in_the_table_or_the_object_is_refused():
+    from studio.sim.mujoco_planned import penetration_m, planned_scene, start_refusal
+
+    design, obj = GripperDesign(), get_object("tennis_ball")
+    layout = start_layout(design, obj, rng=None, approach="planned")
+    inside = np.eye(4)
+    inside[:3, 3] = (0.0, 0.0, 30.0)  # the palm at the ball's middle, the fingers pointing up through it
+    scene = planned_scene(design, obj, layout, inside)
+    assert penetration_m(scene, "object") > 0.01 and penetration_m(scene, "table") > 0.001
+    assert "gripper starts below the table" in start_refusal(scene)

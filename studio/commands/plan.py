@@ -11,6 +11,7 @@ from typing import Any
 from studio.cli import UsageError, add_design_options, add_json_option, design_from_args, emit, output_path, seed_value
 from studio.commands.progress import progress_bar
 from studio.files import prepare_output_file
+from studio.sim.trajectory import ENGINES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -31,8 +32,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "side, e.g. the lying PET bottle); the pool records each object's pose")
     p.add_argument("--out", type=output_path, default=None, metavar="FILE", help="save the pool as .npz")
     p.add_argument("--check-sim", type=int, default=0, metavar="N",
-                   help="compare N sampled grasps per object with pybullet close trials (planned on the object "
-                   "as the simulation places it) and print the agreement")
+                   help="compare N sampled grasps per object with close trials (planned on the object as the "
+                   "simulation places it) and print the agreement")
+    p.add_argument("--engine", choices=ENGINES, default="pybullet",
+                   help="physics engine of --check-sim (default pybullet)")
     add_json_option(p)
     p.set_defaults(handler=_plan)
 
@@ -86,11 +89,11 @@ def _plan(args: argparse.Namespace) -> int:
             "mechanism": design.mechanism, "out": saved, "objects": rows}
     human = _format(data)
     if args.check_sim:
-        from studio.sim.planner_check import check_planner  # pybullet only with the flag
+        from studio.sim.planner_check import check_planner  # the physics only with the flag
 
         with progress_bar("simulating", sys.stderr.isatty() and not args.json, transient=True) as sim_progress:
             check = check_planner(design, names, grasps_per_object=args.check_sim, seed=args.seed,
-                                  planned_per_object=args.per_object, progress=sim_progress)
+                                  planned_per_object=args.per_object, progress=sim_progress, engine=args.engine)
         data["sim_check"] = check.to_dict()
         human += "\n\n" + check.markdown()
     emit(args, data, human)

@@ -224,13 +224,17 @@ class MjScene:
         self._object_body = bid("object") if self.object_model is not None else -2
         #: the object's body id (−2 in a free-air scene) and which bodies belong to the gripper
         self.object_body_id = self._object_body
+        self.gripper_body_ids = self._body_ids[:11]  # palm first, then each finger's five parts
         self.gripper_body_mask = np.zeros(m.nbody, dtype=bool)
-        self.gripper_body_mask[self._body_ids[:11]] = True
+        self.gripper_body_mask[self.gripper_body_ids] = True
         # [object geom, phalanx geom] -> the phalanx's role, −1 for every other pair
         self._geom_object_role = np.full((m.ngeom, m.ngeom), -1, dtype=int)
         on_object = self._geom_body == self._object_body
         roles = self._role[self._geom_body]
         self._geom_object_role[np.ix_(on_object, roles >= 0)] = roles[roles >= 0][None, :]
+        # the same, symmetric and flat (index g1·ngeom + g2), for the roles not touched yet
+        self._pair_key = np.array([m.ngeom, 1])
+        self._untouched_role = np.maximum(self._geom_object_role, self._geom_object_role.T).ravel()
         self._gripper_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] not in (0, self._object_body)
                                and m.geom_contype[g] and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
 
@@ -335,12 +339,9 @@ class MjScene:
 
     def _note_first_contacts(self) -> None:
         contact = self.data.contact
-        geoms = contact.geom
-        # role of the phalanx in a contact with the object (−1: none); one lookup per geom pair
-        role = np.maximum(self._geom_object_role[geoms[:, 0], geoms[:, 1]],
-                          self._geom_object_role[geoms[:, 1], geoms[:, 0]])
-        untouched = np.isnan(self.first_t.ravel())
-        new = (role >= 0) & untouched[np.maximum(role, 0)]
+        # role of a phalanx not touched yet in each contact with the object (−1: none); one lookup per contact
+        role = self._untouched_role[contact.geom @ self._pair_key]
+        new = role >= 0
         if not new.any():
             return
         dist, pos = contact.dist, contact.pos
@@ -350,6 +351,8 @@ class MjScene:
                 self.first_t[i, j] = self.t
                 self.first_p[i, j] = pos[k]
         self._untouched = bool(np.isnan(self.first_t).any())
+        self._untouched_role[~np.isnan(self.first_t.ravel())[np.maximum(self._untouched_role, 0)]
+                             & (self._untouched_role >= 0)] = -1
 
     def contact_forces(self) -> tuple[np.ndarray, np.ndarray, float]:
         """Summed normal force per finger link, force-weighted contact point, palm+knuckle force.
