@@ -74,6 +74,12 @@ class Recipe:
     #: 1.1 rad from the ratio under a 40 N tendon; near-hard impedance keeps it to hundredths.
     limit_timeconst_s: float = 0.004
     limit_solimp: tuple[float, float, float] = (0.99, 0.999, 0.001)
+    #: Contact margins [m] of the gripper's and the object's hulls: a contact acts within this
+    #: distance, as if the hull were grown by it (MuJoCo takes the larger margin of a pair).
+    #: pybullet grows every convex hull by ~1 mm (measured: a hull rests 1 mm above the table, two
+    #: hulls 2 mm apart); see docs/mujoco.md (the cross-check on planned grasps) for what it changes.
+    gripper_margin_m: float = 0.001
+    object_margin_m: float = 0.001
 
 
 DEFAULT_RECIPE = Recipe()
@@ -142,7 +148,7 @@ def _defaults(root: ET.Element, design: GripperDesign, recipe: Recipe) -> None:
                                        ("finger_1_collision", _FINGER[1], finger_conaffinity(1))):
         cls = ET.SubElement(default, "default", {"class": name})
         ET.SubElement(cls, "geom", type="mesh", contype=str(contype), conaffinity=str(conaffinity), group="3",
-                      friction=f"{mu} 0.005 0.0001", rgba="0.3 0.5 0.8 0.4")
+                      friction=f"{mu} 0.005 0.0001", rgba="0.3 0.5 0.8 0.4", margin=_num(recipe.gripper_margin_m))
 
 
 def _finger(palm: ET.Element, design: GripperDesign, i: int, mech: FingerMechanism, assets: LinkAssets,

@@ -166,3 +166,34 @@ def test_chunked_stepping_gives_the_same_state_as_stepping_one_by_one():
     assert a.same_as(b)
     assert np.array_equal(a.contact_force_n, b.contact_force_n) and len(a.t_s) == 40
     assert np.array_equal(a.first_contact_t_s, b.first_contact_t_s, equal_nan=True)
+
+
+@pytest.fixture(scope="module")
+def ball_pool(tmp_path_factory):
+    from studio.grasp.pool import build_pool
+
+    path = tmp_path_factory.mktemp("pool") / "pool.npz"
+    build_pool(DESIGN, ["tennis_ball", "golf_ball"], 1, seed=0).save(path)
+    return path
+
+
+def test_a_planned_grasp_runs_in_mujoco_from_the_pools_pose(ball_pool):
+    from studio.grasp.pool import GraspPool
+    from studio.sim.grasp_start import GraspStart
+
+    start = GraspStart.from_pool(GraspPool.load(ball_pool), 0, source=str(ball_pool))
+    traj = run_trial(DESIGN, start.obj(), "close", start=start, engine="mujoco")
+    assert traj.metadata["engine"] == "mujoco" and traj.metadata["grasp"]["index"] == 0
+    assert traj.metadata["palm_start_m"] == pytest.approx(traj.positions_m[0, 0], abs=1e-4)
+
+
+def test_the_cross_check_runs_over_planned_grasps_with_verify(ball_pool):
+    result = cross_check(DESIGN, ["golf_ball"], ["movable_pulley"], trial="close", workers=0,
+                         grasps=f"{ball_pool}:all", verify=True)
+    assert sorted(r["engine"] for r in result.rows) == ["mujoco", "pybullet"]
+    assert {r["object"] for r in result.rows} == {"golf_ball#1"} and {r["grasp"] for r in result.rows} == {1}
+    assert all(len(r["verify_outcomes"].split(" / ")) == 2 for r in result.rows)  # both engines at half step too
+    agree, total = result.agreement()
+    assert total == 1 and agree + len(result.disagreements) == 1
+    for d in result.disagreements:  # the half-step verdicts come from the verify runs
+        assert set(d.halved) == {"pybullet", "mujoco"}

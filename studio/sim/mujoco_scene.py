@@ -75,7 +75,8 @@ def _mount_palm(root: ET.Element) -> None:
     ET.SubElement(equality, "weld", name="mount_weld", body1="palm", body2="mount", solref=_fmt(MOUNT_SOLREF))
 
 
-def _add_scene(root: ET.Element, om: ObjectModel | None, pos: np.ndarray, wxyz: Sequence[float]) -> None:
+def _add_scene(root: ET.Element, om: ObjectModel | None, pos: np.ndarray, wxyz: Sequence[float],
+               margin_m: float = 0.0) -> None:
     """The mount, the table plane and the object (one convex mesh per piece) into the gripper's `<mujoco>`."""
     world = root.find("worldbody")
     asset = root.find("asset")
@@ -100,7 +101,8 @@ def _add_scene(root: ET.Element, om: ObjectModel | None, pos: np.ndarray, wxyz: 
         ET.SubElement(asset, "mesh", name=f"object_piece_{k}", vertex=_fmt(np.asarray(piece).ravel()))
         ET.SubElement(body, "geom", name=f"object_collision_{k}", type="mesh", mesh=f"object_piece_{k}",
                       contype="1", conaffinity="1", priority="1", solref=_fmt(CONTACT_SOLREF),
-                      friction=f"{finger_mu * om.friction_ratio:.9g} 0.005 0.0001", group="2")
+                      friction=f"{finger_mu * om.friction_ratio:.9g} 0.005 0.0001", group="2",
+                      margin=f"{margin_m:.9g}")
 
 
 class MjScene:
@@ -119,7 +121,7 @@ class MjScene:
     def __init__(self, design: GripperDesign, obj: Any | None, *, mechanism: str | None = None, seed: int = 0,
                  approach: str = "top", recipe: Recipe = DEFAULT_RECIPE, time_step_s: float | None = None,
                  object_xy_m: Sequence[float] = (0.0, 0.0), jitter: bool = True,
-                 gripper_pose: tuple[Sequence[float], Sequence[float]] | None = None) -> None:
+                 gripper_pose: tuple[Sequence[float] | np.ndarray, Sequence[float]] | None = None) -> None:
         self.design = design
         self.mechanism = mechanism or design.mechanism
         if self.mechanism not in MECHANISMS:
@@ -137,7 +139,7 @@ class MjScene:
         self.object_model = layout.object_model
         files = gripper_files(design, self.mechanism, recipe)
         root = ET.fromstring(files[MODEL_FILE])
-        _add_scene(root, self.object_model, layout.object_position_m, layout.object_wxyz)
+        _add_scene(root, self.object_model, layout.object_position_m, layout.object_wxyz, recipe.object_margin_m)
         assets = {k: v for k, v in files.items() if k != MODEL_FILE}
         try:
             self.model = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"), assets)
@@ -344,10 +346,10 @@ class MjScene:
         new = role >= 0
         if not new.any():
             return
-        dist, pos = contact.dist, contact.pos
+        dist, pos, active = contact.dist, contact.pos, contact.includemargin  # acting within its margin
         for k in np.nonzero(new)[0]:
             i, j = divmod(int(role[k]), 2)
-            if math.isnan(self.first_t[i, j]) and dist[k] < 0:
+            if math.isnan(self.first_t[i, j]) and dist[k] < active[k]:
                 self.first_t[i, j] = self.t
                 self.first_p[i, j] = pos[k]
         self._untouched = bool(np.isnan(self.first_t).any())
@@ -509,7 +511,8 @@ class MjScene:
             "time_step_s": self.dt, "solver_iterations": rc.iterations,
             "recipe": {"integrator": rc.integrator, "solver": rc.solver, "cone": rc.cone, "impratio": rc.impratio,
                        "noslip_iterations": rc.noslip_iterations, "tolerance": rc.tolerance,
-                       "contact_solref": list(CONTACT_SOLREF), "limit_timeconst_s": rc.limit_timeconst_s},
+                       "contact_solref": list(CONTACT_SOLREF), "limit_timeconst_s": rc.limit_timeconst_s,
+                       "gripper_margin_m": rc.gripper_margin_m, "object_margin_m": rc.object_margin_m},
             "record_period_s": RECORD_PERIOD_S, "table": "MuJoCo plane at z = 0",
             "object_shape": "the object's convex collision pieces, each thinned to at most "
                             f"{MAX_HULL_VERTICES} hull vertices", "physics_steps": self.steps,
