@@ -78,8 +78,8 @@ class Recipe:
     #: distance, as if the hull were grown by it (MuJoCo takes the larger margin of a pair).
     #: pybullet grows every convex hull by ~1 mm (measured: a hull rests 1 mm above the table, two
     #: hulls 2 mm apart); see docs/mujoco.md (the cross-check on planned grasps) for what it changes.
-    gripper_margin_m: float = 0.001
-    object_margin_m: float = 0.001
+    gripper_margin_m: float = 0.0
+    object_margin_m: float = 0.0
 
 
 DEFAULT_RECIPE = Recipe()

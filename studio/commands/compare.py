@@ -104,6 +104,7 @@ def _cross_check(args: argparse.Namespace, design: Any, objects: list[str], mech
     data = {"trial": result.trial, "engine": "both", "agree": agree, "total": total,
             "squeeze_ratio_mujoco_over_pybullet": result.squeeze_ratio(), "rows": result.rows,
             "verify": args.verify, "marginal": result.marginal(), "grasps": args.grasp,
+            "carried_agree": result.carry_agreement()[0],
             "disagreements": [{"object": d.object_name, "mechanism": d.mechanism, "seed": d.seed,
                                "outcome": d.outcome, "half_step": d.halved, "squeeze_n": d.squeeze_n,
                                "contact_lost_s": d.contact_lost_s, "cause": d.cause, "reason": d.reason}

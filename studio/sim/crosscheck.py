@@ -21,6 +21,8 @@ from studio.errors import StudioError
 from studio.sim.compare import Cell, planned_cells, run_cell
 
 ENGINE_PAIR = ("pybullet", "mujoco")
+#: Lift outcomes in which the object came up with the gripper.
+CARRIED = ("held", "pulled_in")
 
 
 @dataclass(frozen=True)
@@ -62,14 +64,20 @@ class CrossCheck:
         pairs = [p for p in self.pairs() if mechanism is None or p[0]["mechanism"] == mechanism]
         return sum(verdict(a) == verdict(b) for a, b in pairs), len(pairs)
 
+    def carry_agreement(self) -> tuple[int, int]:
+        """(agreeing, total) on the coarser question of a lift: is the object carried through it
+        (held or pulled_in) in both engines or in neither."""
+        pairs = self.pairs()
+        return sum((verdict(a) in CARRIED) == (verdict(b) in CARRIED) for a, b in pairs), len(pairs)
+
     def marginal(self) -> dict[str, int]:
         """engine -> trials whose verdict changed at half step (with verify; zeros without)."""
         return {e: sum(r["engine"] == e and r["outcome"] == "marginal" for r in self.rows) for e in ENGINE_PAIR}
 
     def squeeze_ratio(self) -> float | None:
-        """Median MuJoCo / pybullet total squeeze over the cells both engines hold (None: none)."""
+        """Median MuJoCo / pybullet total squeeze over the agreed grips (both held, or both pulled_in; None: none)."""
         ratios = [b["squeeze_n"] / a["squeeze_n"] for a, b in self.pairs()
-                  if verdict(a) == verdict(b) == "held" and a.get("squeeze_n") and b.get("squeeze_n")]
+                  if verdict(a) == verdict(b) in CARRIED and a.get("squeeze_n") and b.get("squeeze_n")]
         return statistics.median(ratios) if ratios else None
 
     def summary(self) -> str:
@@ -80,8 +88,11 @@ class CrossCheck:
         for mech in sorted({r["mechanism"] for r in self.rows}, key=MECHANISMS.index):
             a, n = self.agreement(mech)
             lines.append(f"  {mech:15s} {a}/{n}")
+        if self.trial == "lift":
+            c, n = self.carry_agreement()
+            lines.append(f"  carried through the lift (held or pulled_in) in both or in neither: {c} of {n}")
         ratio = self.squeeze_ratio()
-        lines.append("  squeeze of grips both hold, median MuJoCo / pybullet: "
+        lines.append("  squeeze of the agreed grips (held or pulled_in in both), median MuJoCo / pybullet: "
                      + (f"{ratio:.2f}" if ratio is not None else "no grip held by both"))
         if any(r["outcome"] == "marginal" for r in self.rows):
             lines.append("  verdicts that change at half step (--verify): "

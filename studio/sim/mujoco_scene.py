@@ -300,7 +300,7 @@ class MjScene:
             self.t = self.steps * self.dt
             k = sensor.append()
             sensor.buf["t_s"][k] = self.t
-            np.take(d.qpos, self._q_adr, out=sensor.buf["q_rad"][k])
+            d.qpos.take(self._q_adr, out=sensor.buf["q_rad"][k])
             if self._untouched and d.ncon:
                 self._note_first_contacts()
             if self.steps % rec_every == 0:
@@ -414,12 +414,12 @@ class MjScene:
         k = rec.append()
         b = rec.buf
         b["t_s"][k] = self.t
-        np.take(d.xpos, self._body_ids, axis=0, out=b["positions_m"][k])
-        np.take(d.xquat, self._body_ids, axis=0, out=b["wxyz"][k])
-        np.take(d.qpos, self._q_adr, out=b["q_rad"][k])
-        np.take(d.qpos, self._spool_q, out=b["spool_q_rad"][k])
-        np.take(d.qvel, self._spool_v, out=b["spool_v_rad_s"][k])
-        np.take(d.ten_length, self._tendon, out=b["tendon_length_m"][k])
+        d.xpos.take(self._body_ids, axis=0, out=b["positions_m"][k])
+        d.xquat.take(self._body_ids, axis=0, out=b["wxyz"][k])
+        d.qpos.take(self._q_adr, out=b["q_rad"][k])
+        d.qpos.take(self._spool_q, out=b["spool_q_rad"][k])
+        d.qvel.take(self._spool_v, out=b["spool_v_rad_s"][k])
+        d.ten_length.take(self._tendon, out=b["tendon_length_m"][k])
         b["actuator_force"][k] = d.actuator_force[:2]
         b["contact_force_n"][k] = cf
         b["contact_point_m"][k] = cp
