@@ -197,3 +197,21 @@ def test_the_cross_check_runs_over_planned_grasps_with_verify(ball_pool):
     assert total == 1 and agree + len(result.disagreements) == 1
     for d in result.disagreements:  # the half-step verdicts come from the verify runs
         assert set(d.halved) == {"pybullet", "mujoco"}
+
+
+def test_compare_runs_every_mechanism_from_the_planned_grasps(ball_pool, capsys):
+    argv = ["compare", "--engine", "mujoco", "--grasp", f"{ball_pool}:all", "--mechanisms", "movable_pulley",
+            "--trial", "close", "--workers", "0", "--json"]
+    assert main(argv) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["objects"] == ["tennis_ball#0", "golf_ball#1"]
+    assert [(r["grasp"], r["approach"], r["engine"]) for r in data["rows"]] == [(0, "planned", "mujoco"),
+                                                                                 (1, "planned", "mujoco")]
+
+
+def test_a_diverged_mujoco_trial_is_the_verdict_diverged(monkeypatch):
+    from studio.sim import mujoco_scene
+
+    monkeypatch.setattr(mujoco_scene, "MAX_JOINT_SPEED_RAD_S", 0.5)  # any closing finger now "diverges"
+    traj = run_trial(DESIGN, get_object("tennis_ball"), "lift", engine="mujoco")
+    assert traj.outcome == "diverged" and "rad/s" in traj.reason

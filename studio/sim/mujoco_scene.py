@@ -21,7 +21,7 @@ import numpy as np
 
 from cad.mjcf import DEFAULT_RECIPE, MODEL_FILE, Recipe, mjcf_package_files
 from studio.design import MECHANISMS, GripperDesign
-from studio.errors import JobCancelledError, SimulationError
+from studio.errors import JobCancelledError, SimulationDivergedError, SimulationError
 from studio.gearmotor import SpoolDynamics
 from studio.mechanism import FingerMechanism, MotorModel
 from studio.sensors import HallEncoder
@@ -430,24 +430,27 @@ class MjScene:
         pos, q = self.records.last("positions_m"), self.records.last("q_rad")
         qd = d.qvel[self._v_adr]
         if not (np.isfinite(d.qvel).all() and np.isfinite(pos).all()):
-            raise SimulationError(f"diverged at t = {self.t:.3f} s: a MuJoCo state is not finite")
+            raise SimulationDivergedError(f"diverged at t = {self.t:.3f} s: a MuJoCo state is not finite")
         viol = np.maximum(self._q_lo - q, q - self._q_hi)
         worst = float(viol.max())
         self.max_limit_violation_rad = max(self.max_limit_violation_rad, worst)
         if worst > JOINT_LIMIT_SLACK_RAD:
             k = int(np.argmax(viol))
-            raise SimulationError(f"diverged at t = {self.t:.3f} s: joint finger_{k // 2}_{_LINKS[k % 2]}_joint at "
-                                  f"{q[k]:.3f} rad is {viol[k]:.2f} rad past its limits "
-                                  f"[{self._q_lo[k]:.3f}, {self._q_hi[k]:.3f}] "
-                                  f"(allowed slack {JOINT_LIMIT_SLACK_RAD} rad)")
+            raise SimulationDivergedError(f"diverged at t = {self.t:.3f} s: joint "
+                                          f"finger_{k // 2}_{_LINKS[k % 2]}_joint at "
+                                          f"{q[k]:.3f} rad is {viol[k]:.2f} rad past its limits "
+                                          f"[{self._q_lo[k]:.3f}, {self._q_hi[k]:.3f}] "
+                                          f"(allowed slack {JOINT_LIMIT_SLACK_RAD} rad)")
         if np.abs(qd).max() > MAX_JOINT_SPEED_RAD_S:
             k = int(np.argmax(np.abs(qd)))
-            raise SimulationError(f"diverged at t = {self.t:.3f} s: joint finger_{k // 2}_{_LINKS[k % 2]}_joint "
-                                  f"turns at {qd[k]:.1f} rad/s (limit {MAX_JOINT_SPEED_RAD_S})")
+            raise SimulationDivergedError(f"diverged at t = {self.t:.3f} s: joint "
+                                          f"finger_{k // 2}_{_LINKS[k % 2]}_joint "
+                                          f"turns at {qd[k]:.1f} rad/s (limit {MAX_JOINT_SPEED_RAD_S})")
         if np.abs(pos).max() > WORLD_HALF_EXTENT_M or pos[:, 2].min() < -0.5:
             out = (np.abs(pos) > WORLD_HALF_EXTENT_M).any(axis=1) | (pos[:, 2] < -0.5)
             i = int(np.argmax(out))
-            raise SimulationError(f"diverged at t = {self.t:.3f} s: {self.body_names[i]} left the world at {pos[i]}")
+            raise SimulationDivergedError(f"diverged at t = {self.t:.3f} s: {self.body_names[i]} left the world "
+                                          f"at {pos[i]}")
 
     # ---------------------------------------------------------------- state queries
 

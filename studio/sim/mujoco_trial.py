@@ -9,13 +9,14 @@ object's displacement, first touches, and for the lift the height gained and the
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
 from cad.mjcf import DEFAULT_RECIPE, Recipe
 from studio.design import GripperDesign
-from studio.errors import SimulationError
+from studio.errors import SimulationDivergedError, SimulationError
 from studio.sim.mujoco_scene import MjScene, _wxyz_to_matrix
 from studio.sim.outcome import PRESS_FORCE_N, Evidence, classify, fingers_pressing
 from studio.sim.trajectory import Trajectory
@@ -145,14 +146,19 @@ def run_in_scene(scene: MjScene, trial: str, progress: ProgressFn | None = None,
     if trial not in TRIALS:
         raise SimulationError(f"trial {trial!r} is not available in MuJoCo; choose one of: {', '.join(TRIALS)} "
                               "(pick_place needs the pybullet arm)")
-    outcome, reason, metrics = close_in_mujoco(scene, _progress_slice(progress, 0.0, 0.5 if trial == "lift" else 1.0),
-                                               cancel)
-    if trial == "lift":
-        if outcome in KEPT:
-            outcome, reason, more = lift_in_mujoco(scene, _progress_slice(progress, 0.5, 1.0), cancel)
-            metrics.update(more)
-        else:
-            reason = f"not lifted: {reason}"
+    try:
+        outcome, reason, metrics = close_in_mujoco(scene, _progress_slice(progress, 0.0, 0.5 if trial == "lift"
+                                                                          else 1.0), cancel)
+        if trial == "lift":
+            if outcome in KEPT:
+                outcome, reason, more = lift_in_mujoco(scene, _progress_slice(progress, 0.5, 1.0), cancel)
+                metrics.update(more)
+            else:
+                reason = f"not lifted: {reason}"
+    except SimulationDivergedError as exc:  # as in pybullet: the verdict `diverged`, with the engine's reason
+        ev = Evidence(touched=bool(np.isfinite(scene.first_t).any()), squeeze_n=(math.nan, math.nan),
+                      approach_displacement_mm=math.nan, displacement_mm=math.nan, diverged=str(exc))
+        outcome, reason, metrics = _verdict(scene, ev, {})
     if progress is not None:
         progress(1.0)
     return scene.trajectory(trial, outcome, reason, metrics)
