@@ -236,7 +236,11 @@ class MjScene:
         self._geom_object_role[np.ix_(on_object, roles >= 0)] = roles[roles >= 0][None, :]
         # the same, symmetric and flat (index g1·ngeom + g2), for the roles not touched yet
         self._pair_key = np.array([m.ngeom, 1])
-        self._untouched_role = np.maximum(self._geom_object_role, self._geom_object_role.T).ravel()
+        self._pair_link = np.maximum(self._geom_object_role, self._geom_object_role.T).ravel()
+        self._untouched_role = self._pair_link.copy()
+        palm_geom = self._is_palm[self._geom_body]
+        pair_palm = np.outer(on_object, palm_geom)
+        self._pair_palm = (pair_palm | pair_palm.T).ravel()  # object against palm or knuckle
         self._gripper_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] not in (0, self._object_body)
                                and m.geom_contype[g] and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
 
@@ -366,18 +370,22 @@ class MjScene:
         point = np.full((2, 2, 3), np.nan)
         palm = 0.0
         if self.data.ncon:
-            contact, idx, other = self._object_contacts()
+            contact = self.data.contact
+            keys = contact.geom @ self._pair_key  # one flat lookup per contact: its link, or palm
+            link, on_palm = self._pair_link[keys], self._pair_palm[keys]
+            idx = np.flatnonzero((link >= 0) | on_palm)
             if len(idx):
                 fn = self._normal_forces(contact, idx)
-                roles = self._role[other]
-                finger = roles >= 0
-                r, f = roles[finger], fn[finger]
-                per_link, moment = force.reshape(4), np.zeros((4, 3))
-                np.add.at(per_link, r, f)
-                np.add.at(moment, r, contact.pos[idx[finger]] * f[:, None])
+                r = link[idx]
+                finger = r >= 0
+                r, f = r[finger], fn[finger]
+                per_link = np.bincount(r, weights=f, minlength=4)
+                force = per_link.reshape(2, 2)
+                pos = contact.pos[idx[finger]]
+                moment = np.stack([np.bincount(r, weights=pos[:, c] * f, minlength=4) for c in range(3)], axis=1)
                 on = per_link > 0
                 point.reshape(4, 3)[on] = moment[on] / per_link[on, None]
-                palm = float(fn[self._is_palm[other]].sum())
+                palm = float(fn[on_palm[idx]].sum())
         self._forces, self._forces_at = (force, point, palm), self.steps
         return self._forces
 
