@@ -379,7 +379,7 @@ class MjScene:
                 r = link[idx]
                 finger = r >= 0
                 r, f = r[finger], fn[finger]
-                per_link = np.bincount(r, weights=f, minlength=4)
+                per_link: np.ndarray = np.bincount(r, weights=f, minlength=4).astype(float)
                 force = per_link.reshape(2, 2)
                 pos = contact.pos[idx[finger]]
                 moment = np.stack([np.bincount(r, weights=pos[:, c] * f, minlength=4) for c in range(3)], axis=1)
