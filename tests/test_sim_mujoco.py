@@ -126,3 +126,92 @@ def test_compare_with_both_engines_prints_the_agreement(capsys):
     assert data["engine"] == "both" and data["total"] == 1
     assert len(data["disagreements"]) == data["total"] - data["agree"]
     assert main(["compare", "--engine", "both", "--objects", "tennis_ball", "--trial", "pick_place"]) == 2
+
+
+def test_records_grow_in_place_and_read_back_what_was_written():
+    from studio.sim.mujoco_record import Records
+
+    rec = Records({"t_s": (), "q_rad": (2, 2)}, rows=2)
+    for k in range(5):
+        i = rec.append()
+        rec.buf["t_s"][i] = 0.1 * k
+        rec.buf["q_rad"][i] = k
+    assert len(rec) == 5 and rec.column("t_s") == pytest.approx([0.0, 0.1, 0.2, 0.3, 0.4])
+    assert rec.last("q_rad").tolist() == [[4.0, 4.0], [4.0, 4.0]]
+    with pytest.raises(ValueError):
+        rec.column("t_s")[0] = 1.0  # a read-only view
+
+
+def test_chunked_stepping_gives_the_same_state_as_stepping_one_by_one():
+    """The fast path (`mj_step(nstep=…)`, records at 10 ms, a mount path) and a per-step Python loop are one physics."""
+    from studio.sim.mujoco_scene import MjScene
+    from studio.sim.trial import lift_mount_offset_m
+
+    scenes = [MjScene(DESIGN, get_object("tennis_ball"), seed=1) for _ in range(2)]
+    scenes[1].on_step = lambda s: None  # forces one mj_step call per step
+    for s in scenes:
+        s.set_motor(1.0)
+        s.run(0.3)
+    scenes[0].follow_mount(lift_mount_offset_m, scenes[0].t)
+    base, t0 = scenes[1].mount_pos.copy(), scenes[1].t
+
+    def mount(s):
+        s.place_mount(base + np.array(lift_mount_offset_m(s.t + s.dt - t0)))
+        s.t += s.dt
+
+    scenes[1].on_step = mount
+    for s in scenes:
+        s.run(0.1)
+    a, b = (s.trajectory("close", "held", "", {}) for s in scenes)
+    assert a.same_as(b)
+    assert np.array_equal(a.contact_force_n, b.contact_force_n) and len(a.t_s) == 40
+    assert np.array_equal(a.first_contact_t_s, b.first_contact_t_s, equal_nan=True)
+
+
+@pytest.fixture(scope="module")
+def ball_pool(tmp_path_factory):
+    from studio.grasp.pool import build_pool
+
+    path = tmp_path_factory.mktemp("pool") / "pool.npz"
+    build_pool(DESIGN, ["tennis_ball", "golf_ball"], 1, seed=0).save(path)
+    return path
+
+
+def test_a_planned_grasp_runs_in_mujoco_from_the_pools_pose(ball_pool):
+    from studio.grasp.pool import GraspPool
+    from studio.sim.grasp_start import GraspStart
+
+    start = GraspStart.from_pool(GraspPool.load(ball_pool), 0, source=str(ball_pool))
+    traj = run_trial(DESIGN, start.obj(), "close", start=start, engine="mujoco")
+    assert traj.metadata["engine"] == "mujoco" and traj.metadata["grasp"]["index"] == 0
+    assert traj.metadata["palm_start_m"] == pytest.approx(traj.positions_m[0, 0], abs=1e-4)
+
+
+def test_the_cross_check_runs_over_planned_grasps_with_verify(ball_pool):
+    result = cross_check(DESIGN, ["golf_ball"], ["movable_pulley"], trial="close", workers=0,
+                         grasps=f"{ball_pool}:all", verify=True)
+    assert sorted(r["engine"] for r in result.rows) == ["mujoco", "pybullet"]
+    assert {r["object"] for r in result.rows} == {"golf_ball#1"} and {r["grasp"] for r in result.rows} == {1}
+    assert all(len(r["verify_outcomes"].split(" / ")) == 2 for r in result.rows)  # both engines at half step too
+    agree, total = result.agreement()
+    assert total == 1 and agree + len(result.disagreements) == 1
+    for d in result.disagreements:  # the half-step verdicts come from the verify runs
+        assert set(d.halved) == {"pybullet", "mujoco"}
+
+
+def test_compare_runs_every_mechanism_from_the_planned_grasps(ball_pool, capsys):
+    argv = ["compare", "--engine", "mujoco", "--grasp", f"{ball_pool}:all", "--mechanisms", "movable_pulley",
+            "--trial", "close", "--workers", "0", "--json"]
+    assert main(argv) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["objects"] == ["tennis_ball#0", "golf_ball#1"]
+    assert [(r["grasp"], r["approach"], r["engine"]) for r in data["rows"]] == [(0, "planned", "mujoco"),
+                                                                                 (1, "planned", "mujoco")]
+
+
+def test_a_diverged_mujoco_trial_is_the_verdict_diverged(monkeypatch):
+    from studio.sim import mujoco_scene
+
+    monkeypatch.setattr(mujoco_scene, "MAX_JOINT_SPEED_RAD_S", 0.5)  # any closing finger now "diverges"
+    traj = run_trial(DESIGN, get_object("tennis_ball"), "lift", engine="mujoco")
+    assert traj.outcome == "diverged" and "rad/s" in traj.reason

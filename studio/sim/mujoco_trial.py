@@ -9,13 +9,14 @@ object's displacement, first touches, and for the lift the height gained and the
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
 from cad.mjcf import DEFAULT_RECIPE, Recipe
 from studio.design import GripperDesign
-from studio.errors import SimulationError
+from studio.errors import SimulationDivergedError, SimulationError
 from studio.sim.mujoco_scene import MjScene, _wxyz_to_matrix
 from studio.sim.outcome import PRESS_FORCE_N, Evidence, classify, fingers_pressing
 from studio.sim.trajectory import Trajectory
@@ -41,13 +42,14 @@ TRIALS = ("close", "lift")
 def _contact_lost_s(scene: MjScene, motor_start_s: float) -> float | None:
     """Seconds after the motor started when the fingers last lost all contact with the object (at the
     record rate); None if a finger touches at the end or none ever did (as the pybullet scene's)."""
-    if not scene._rec:
+    rec = scene.records
+    if not len(rec):
         return None
-    touching = np.array([float(np.sum(r[8])) > PRESS_FORCE_N for r in scene._rec])
+    touching = rec.column("contact_force_n").reshape(len(rec), -1).sum(axis=1) > PRESS_FORCE_N
     if touching[-1] or not touching.any():
         return None
     last = int(np.flatnonzero(touching)[-1])
-    return float(scene._rec[last + 1][0] - motor_start_s)
+    return float(rec.column("t_s")[last + 1] - motor_start_s)
 
 
 def _verdict(scene: MjScene, ev: Evidence, metrics: dict[str, float]) -> tuple[str, str, dict[str, float]]:
@@ -95,23 +97,18 @@ def lift_in_mujoco(scene: MjScene, progress: ProgressFn | None = None,
     """Lift the closed gripper, shake it, hold; classify again with the lift, the slip and the squeeze at the end."""
     rel0 = scene.object_in_palm()
     z0 = float(scene.object_pose()[0][2])
-    base = scene.mount_pos.copy()
     t0 = scene.t
-
-    def mount(s: MjScene) -> None:
-        s.place_mount(base + np.array(lift_mount_offset_m(s.t + s.dt - t0)))
-        s.t += s.dt  # the per-step clock inside a chunk (`run` sets it exactly after the chunk)
 
     def stop(s: MjScene) -> bool:
         if lift_dropped(float(s.object_pose()[0][2]), z0, s.t - t0, fingers_pressing(s.contact_forces()[0])):
             return s.t - t0 > LIFT_S
         return False
 
-    scene.on_step = mount
+    scene.follow_mount(lift_mount_offset_m, t0)
     try:
         scene.run(LIFT_S + SHAKE_S + HOLD_S, stop=stop, progress=progress, cancel=cancel)
     finally:
-        scene.on_step = None
+        scene.follow_mount(None)
     slip = float(np.linalg.norm(scene.object_in_palm() - rel0)) * 1e3
     lifted_mm = (float(scene.object_pose()[0][2]) - z0) * 1e3
     force, _, _ = scene.contact_forces()
@@ -140,14 +137,28 @@ def run_mujoco_trial(design: GripperDesign, obj: Any, trial: str = "close", *, m
                               "(pick_place needs the pybullet arm)")
     scene = MjScene(design, obj, mechanism=mechanism, seed=seed, approach=approach, recipe=recipe,
                     time_step_s=time_step_s)
-    outcome, reason, metrics = close_in_mujoco(scene, _progress_slice(progress, 0.0, 0.5 if trial == "lift" else 1.0),
-                                               cancel)
-    if trial == "lift":
-        if outcome in KEPT:
-            outcome, reason, more = lift_in_mujoco(scene, _progress_slice(progress, 0.5, 1.0), cancel)
-            metrics.update(more)
-        else:
-            reason = f"not lifted: {reason}"
+    return run_in_scene(scene, trial, progress, cancel)
+
+
+def run_in_scene(scene: MjScene, trial: str, progress: ProgressFn | None = None,
+                 cancel: CancelFn | None = None) -> Trajectory:
+    """Close (and lift) in a built scene and return its Trajectory."""
+    if trial not in TRIALS:
+        raise SimulationError(f"trial {trial!r} is not available in MuJoCo; choose one of: {', '.join(TRIALS)} "
+                              "(pick_place needs the pybullet arm)")
+    try:
+        outcome, reason, metrics = close_in_mujoco(scene, _progress_slice(progress, 0.0, 0.5 if trial == "lift"
+                                                                          else 1.0), cancel)
+        if trial == "lift":
+            if outcome in KEPT:
+                outcome, reason, more = lift_in_mujoco(scene, _progress_slice(progress, 0.5, 1.0), cancel)
+                metrics.update(more)
+            else:
+                reason = f"not lifted: {reason}"
+    except SimulationDivergedError as exc:  # as in pybullet: the verdict `diverged`, with the engine's reason
+        ev = Evidence(touched=bool(np.isfinite(scene.first_t).any()), squeeze_n=(math.nan, math.nan),
+                      approach_displacement_mm=math.nan, displacement_mm=math.nan, diverged=str(exc))
+        outcome, reason, metrics = _verdict(scene, ev, {})
     if progress is not None:
         progress(1.0)
     return scene.trajectory(trial, outcome, reason, metrics)
