@@ -18,8 +18,11 @@ from studio.design import GripperDesign
 from studio.errors import SimulationError
 from studio.sim import world as pbw
 from studio.sim.layout import DOWN_WXYZ, start_layout
+from studio.sim.outcome import CONTACT_FORCE_N
+from studio.sim.phases import close_phase
+from studio.sim.scene import Scene
+from studio.sim.sequence import KEPT, progress_slice, smooth
 from studio.sim.trajectory import Trajectory
-from studio.sim.trial import CONTACT_FORCE_N, KEPT, Scene, _close, _progress_slice, _smooth
 from studio.sim.world import Vec
 
 ARM_URDF = "xarm/xarm6_robot.urdf"
@@ -144,14 +147,14 @@ def run_pick_place(design: GripperDesign, obj: Any, *, mechanism: str | None = N
 
             def on_step(s: Scene) -> None:
                 if s.steps % IK_PERIOD_STEPS == 0:
-                    arm.command(a + (b - a) * _smooth((s.t - t0) / seconds))
+                    arm.command(a + (b - a) * smooth((s.t - t0) / seconds))
 
             scene.on_step = on_step
-            scene.run(seconds + 0.2, progress=_progress_slice(progress, lo, hi), cancel=cancel)
+            scene.run(seconds + 0.2, progress=progress_slice(progress, lo, hi), cancel=cancel)
             scene.on_step = None
 
         move(above, grasp, DESCEND_S, 0.0, 0.15)
-        outcome, reason, metrics = _close(scene, _progress_slice(progress, 0.15, 0.35), cancel)
+        outcome, reason, metrics = close_phase(scene, progress_slice(progress, 0.15, 0.35), cancel)
         if outcome not in KEPT:
             return scene.trajectory("pick_place", outcome, f"not picked: {reason}", metrics, _meta())
         p_grasped, _ = scene.object_pose()
@@ -160,9 +163,9 @@ def run_pick_place(design: GripperDesign, obj: Any, *, mechanism: str | None = N
         move(over_target, put_down, DESCEND_S, 0.7, 0.8)
         in_hand_before_release = all(scene.fingers_in_contact())
         scene.set_motor(-1.0)
-        scene.run(RELEASE_S, progress=_progress_slice(progress, 0.8, 0.9), cancel=cancel)
+        scene.run(RELEASE_S, progress=progress_slice(progress, 0.8, 0.9), cancel=cancel)
         move(put_down, put_down + (0.0, 0.0, APPROACH_HEIGHT_M), RETREAT_S, 0.9, 0.97)
-        scene.run(REST_S, progress=_progress_slice(progress, 0.97, 1.0), cancel=cancel)
+        scene.run(REST_S, progress=progress_slice(progress, 0.97, 1.0), cancel=cancel)
         p_end, _ = scene.object_pose()
         target_xy = np.asarray(scene.layout.object_position_m[:2]) + place[:2]
         error = float(np.linalg.norm(p_end[:2] - target_xy))

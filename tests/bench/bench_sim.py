@@ -18,29 +18,31 @@ import time
 from cad.mjcf import DEFAULT_RECIPE
 from objects.library import get_object
 from studio.design import GripperDesign
-from studio.sim import trial as sim_trial
 from studio.sim import world as sim_world
+from studio.sim.phases import close_phase
+from studio.sim.scene import MOUNT_MAX_FORCE_N, Scene
+from studio.sim.sequence import LIFT_HEIGHT_M, LIFT_S, lift_mount_offset_m, smooth
 
 
 def one_round(design: GripperDesign, obj: object, sim_seconds: float, iterations: int,
               time_step_s: float = sim_world.TIME_STEP_S) -> tuple[float, float, float, int]:
     """(setup wall s, physics wall s, physics CPU s, physics steps) of one truncated close+lift."""
     t0 = time.perf_counter()
-    scene = sim_trial.Scene(design, obj, seed=0, solver_iterations=iterations, time_step_s=time_step_s)
+    scene = Scene(design, obj, seed=0, solver_iterations=iterations, time_step_s=time_step_s)
     t1 = time.perf_counter()
     c1 = time.process_time()
     try:
-        sim_trial._close(scene, None, None)
+        close_phase(scene, None, None)
         remaining = sim_seconds - scene.t
         if remaining > 0:
             # lift for the rest of the 2 s: the mount rises as in the lift trial
             base = scene.mount_pos.copy()
             t_lift = scene.t
 
-            def mount(s: sim_trial.Scene) -> None:
-                z = sim_trial.LIFT_HEIGHT_M * sim_trial._smooth((s.t - t_lift) / sim_trial.LIFT_S)
+            def mount(s: Scene) -> None:
+                z = LIFT_HEIGHT_M * smooth((s.t - t_lift) / LIFT_S)
                 s.world.move_anchor(s.mount, (base[0], base[1], base[2] + z), s.mount_wxyz,
-                                    sim_trial.MOUNT_MAX_FORCE_N)
+                                    MOUNT_MAX_FORCE_N)
 
             scene.on_step = mount
             scene.run(remaining)
@@ -67,7 +69,7 @@ def one_mujoco_round(design: GripperDesign, obj: object, sim_seconds: float,
         t_lift = scene.t
 
         def mount(s: MjScene) -> None:
-            s.place_mount(base + (0.0, 0.0, sim_trial.lift_mount_offset_m(s.t + s.dt - t_lift)[2]))
+            s.place_mount(base + (0.0, 0.0, lift_mount_offset_m(s.t + s.dt - t_lift)[2]))
             s.t += s.dt
 
         scene.on_step = mount
