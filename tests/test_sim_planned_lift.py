@@ -1,0 +1,51 @@
+"""A planned grasp of the lying PET bottle runs as a lift trial from its planned pose and gets a verdict."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from objects.library import get_object
+from studio.design import GripperDesign
+from studio.grasp.pool import build_pool
+from studio.sim.grasp_start import GraspStart
+from studio.sim.outcome import OUTCOME_CLASSES
+from studio.sim.trial import run_trial
+
+pytest.importorskip("cad.urdf", reason="the gripper URDF generator (cad.urdf) has not landed yet")
+
+#: A small pool of the lying bottle in which the planner finds a grasp touching with three links (seed 3).
+PER_OBJECT, SEED = 6, 3
+
+
+def _T(p: np.ndarray, wxyz: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_quat([wxyz[1], wxyz[2], wxyz[3], wxyz[0]]).as_matrix()
+    T[:3, 3] = p
+    return T
+
+
+def test_the_lying_bottles_most_wrapping_planned_grasp_lifts_from_its_planned_pose(tmp_path):
+    lying = get_object("pet_bottle_500ml_empty").laid_on_side()
+    pool = build_pool(GripperDesign(), [lying], per_object=PER_OBJECT, seed=SEED)
+    path = pool.save(tmp_path / "pet.npz")
+    starts = [GraspStart.from_pool(pool, k, source=str(path)) for k in range(len(pool))]
+    best = max(starts, key=lambda s: len(s.planned_links))
+    # no planned grasp of the lying bottle touches with all four links at the default design
+    # (docs/known-gaps.md); the most wrapping one touches with three
+    assert len(best.planned_links) >= 3, [s.planned_links for s in starts]
+    design = best.planned_design()
+    assert design is not None
+    traj = run_trial(design, best.obj(), "lift", start=best)
+    assert traj.outcome in OUTCOME_CLASSES
+    assert traj.metadata["verdict"]["outcome"] == traj.outcome
+    assert traj.metadata["approach"] == "planned" and traj.metadata["grasp"]["index"] == best.index
+    palm, obj = traj.body_names.index("palm"), traj.body_names.index("object")
+    o_T_palm = np.linalg.inv(_T(traj.positions_m[0, obj], traj.wxyz[0, obj])) @ _T(
+        traj.positions_m[0, palm], traj.wxyz[0, palm])
+    planned = best.object_T_gripper_mm
+    assert np.linalg.norm(o_T_palm[:3, 3] * 1e3 - planned[:3, 3]) < 1.0
+    assert np.degrees(Rotation.from_matrix(planned[:3, :3].T @ o_T_palm[:3, :3]).magnitude()) < 1.0
+    if traj.outcome != "missed":
+        assert np.isfinite(traj.first_contact_t_s).any()
