@@ -21,8 +21,9 @@ import numpy as np
 import trimesh
 
 from cad.assembly import INSTANCES, assemble
-from cad.part import Part, build_parts
+from cad.part import PART_NAMES, Part, build_part, build_parts, part_is_built
 from studio.cache import BoundedCache
+from studio.cad_pool import CadPool
 from studio.derived import derive
 from studio.design import (
     FIELD_SPECS,
@@ -423,8 +424,10 @@ class Session:
     """
 
     def __init__(self, design: GripperDesign | None = None, *, store: DesignStore | None = None,
-                 autosave: bool = True, slot: str | None = None) -> None:
+                 autosave: bool = True, slot: str | None = None, cad_pool: CadPool | None = None) -> None:
         self.store = store if store is not None else DesignStore()
+        #: where parts missing from the cache are built (None: on the calling thread)
+        self.cad_pool = cad_pool
         self.autosave_enabled = autosave
         self.slot = None if slot is None else DesignStore.check_slot(slot)
         #: Messages for the user that arose outside a call (e.g. an unreadable autosave).
@@ -442,6 +445,7 @@ class Session:
         self._dirty = False
         self._closing: BoundedCache[tuple[FingerMechanism, MotorModel], PlanarClosing] = BoundedCache(8)
         self._derived: BoundedCache[GripperDesign, dict[str, Any]] = BoundedCache(8)
+        self._printability: BoundedCache[tuple[GripperDesign, str], dict[str, Any]] = BoundedCache(8)
         self.preview_fraction = 0.0
         self._object_name: str | None = DEFAULT_OBJECT
         self._uploaded: dict[str, Any] = {}
@@ -615,7 +619,22 @@ class Session:
         """
         if resolution not in ("draft", "print"):
             raise StudioError(f"resolution {resolution!r} is not known; allowed: draft, print")
+        if self.cad_pool is not None:
+            return self.cad_pool.build_parts(self._design, resolution)
         return build_parts(self._design, resolution)
+
+    def build_next_part(self, resolution: str) -> str | None:
+        """Build one part of the current design not built yet at `resolution`; its name, or None when all are.
+
+        The server's settle calls it once per turn, so that an edit never waits for a whole print rebuild.
+        """
+        if self.cad_pool is not None:
+            return self.cad_pool.build_next_part(self._design, resolution)
+        for name in PART_NAMES:
+            if not part_is_built(self._design, name, resolution):
+                build_part(self._design, name, resolution)
+                return name
+        return None
 
     def parts(self, resolution: str = "draft") -> dict[str, trimesh.Trimesh]:
         """Meshes (mm, print frame) of every printed part; `preview_poses` poses them."""
@@ -832,6 +851,13 @@ class Session:
         """The last simulation or comparison, ready to replay (None before the first)."""
         return self._replay
 
+    def sensor_overlay(self) -> Any | None:
+        """The grasp estimator's view of the replay beside the simulator's, frame by frame
+        (`studio.sensing_replay.SensorOverlay`; None before a replay or for trials it does not read)."""
+        from studio.sensing_replay import sensor_overlay
+
+        return None if self._replay is None else sensor_overlay(self._replay)
+
     @staticmethod
     def arm_meshes() -> dict[str, trimesh.Trimesh]:
         """The pick_place arm's link meshes: Trajectory body name ("arm_link1", …) -> mesh in mm
@@ -964,26 +990,9 @@ class Session:
         return self._derived.get_or_make(d, lambda: derive(d))
 
     def printability(self, resolution: str = "draft") -> dict[str, Any]:
-        """Print checks per part (cad.check): PLA mass, bed fit, watertightness; and the warnings."""
-        from cad.check import PART_COUNTS, check_parts, total_printed_mass_g
-        from cad.export import plate_layouts
-
-        checks = check_parts(self._design, resolution)
-        warnings = []
-        for name, c in checks.items():
-            if not c.fits_bed:
-                warnings.append(f"{name} ({c.footprint_mm[1]:.0f} x {c.footprint_mm[0]:.0f} x {c.size_mm[2]:.0f} mm) "
-                                "does not fit the print bed")
-            if not (c.watertight and c.stl_watertight):
-                warnings.append(f"{name} is not watertight")
-            if c.status != "NoError":
-                warnings.append(f"{name}: manifold status {c.status}")
-        rows = [{"part": n, "count": PART_COUNTS[n], "mass_g": c.mass_g, "fits_bed": c.fits_bed,
-                 "size_mm": c.size_mm, "ok": c.ok} for n, c in checks.items()]
-        fits = all(c.fits_bed for c in checks.values())
-        plates = len(plate_layouts(self._design, resolution)) if fits else 0
-        return {"parts": rows, "total_mass_g": total_printed_mass_g(checks), "fits_bed": fits,
-                "plates": plates, "warnings": warnings}
+        """Print checks per part (cad.check): PLA mass, bed fit, watertightness; and the warnings; cached."""
+        d = self._design
+        return self._printability.get_or_make((d, resolution), lambda: printability_of(d, resolution))
 
     def check_collisions(self) -> str:
         """Whether fingers, palm and links collide anywhere over the joint range (cad.assembly)."""
@@ -1042,6 +1051,29 @@ class Session:
     def readout_text(self) -> str:
         """A Markdown readout of the derived quantities and printability of the current design."""
         return format_readout(self.derived(), self.printability())
+
+
+def printability_of(design: GripperDesign, resolution: str = "draft") -> dict[str, Any]:
+    """Print checks per part (cad.check): PLA mass, bed fit, watertightness; and the warnings."""
+    from cad.check import PART_COUNTS, check_parts, total_printed_mass_g
+    from cad.export import plate_layouts
+
+    checks = check_parts(design, resolution)
+    warnings = []
+    for name, c in checks.items():
+        if not c.fits_bed:
+            warnings.append(f"{name} ({c.footprint_mm[1]:.0f} x {c.footprint_mm[0]:.0f} x {c.size_mm[2]:.0f} mm) "
+                            "does not fit the print bed")
+        if not (c.watertight and c.stl_watertight):
+            warnings.append(f"{name} is not watertight")
+        if c.status != "NoError":
+            warnings.append(f"{name}: manifold status {c.status}")
+    rows = [{"part": n, "count": PART_COUNTS[n], "mass_g": c.mass_g, "fits_bed": c.fits_bed,
+             "size_mm": c.size_mm, "ok": c.ok} for n, c in checks.items()]
+    fits = all(c.fits_bed for c in checks.values())
+    plates = len(plate_layouts(design, resolution)) if fits else 0
+    return {"parts": rows, "total_mass_g": total_printed_mass_g(checks), "fits_bed": fits,
+            "plates": plates, "warnings": warnings}
 
 
 def format_readout(derived: Mapping[str, Any], printability: Mapping[str, Any]) -> str:

@@ -29,6 +29,7 @@ def synthetic_trial(outcome: str = "held", touch_s: float = 0.3, truth_links: tu
     t = np.arange(DT, duration_s + 1e-9, DT)
     T = len(t)
     q = np.zeros((T, 2, 2))
+    q[:, :, 0] = p.open_stop_rad[0]  # the proximals rest on their open stops
     q[:, :, 1] = np.radians(np.clip((t - 0.1) * 100.0, 0.0, 20.0))[:, None]
     current = np.where(t < 0.1, 0.0, 0.01 + np.clip((t - touch_s) / 0.1, 0.0, 1.0) * p.limit_current_a)
     current = np.repeat(current[:, None], 2, axis=1)
@@ -74,7 +75,7 @@ def test_a_contact_the_estimator_misses_lowers_recall_and_a_wrong_outcome_enters
     assert rep.links["finger_0_proximal"]["recall"] == 0.0
     assert rep.links["finger_0_distal"]["precision"] == 1.0
     assert rep.confusion["slipped"]["held"] == 1 and rep.confusion["held"]["held"] == 1
-    assert rep.agreement_ratio == 0.5
+    assert rep.agreement_ratio == 0.5 and rep.held_agreement_ratio == 0.5  # slipped is not held
     assert rep.disagreements[0]["simulator"] == "dropped"
 
 
@@ -103,17 +104,33 @@ def test_a_slower_encoder_in_the_sweep_detects_the_same_contacts_later():
 
 @pytest.mark.slow
 def test_studio_sensing_scores_a_real_close_trial_and_simulate_json_carries_the_estimator(capsys):
-    # open stops at parallel: from the splayed default (-20°) the estimator's confusion for this trial is
-    # not held -> held (measured when the open stops met the estimator; not yet looked into)
-    parallel = ["--set", "proximal_open_stop_deg=0"]
-    assert main(["sensing", "--objects", "tennis_ball", "--trial", "close", "--workers", "0", "--json",
-                 *parallel]) == 0
+    # at the default (splayed) open stops: the ball rolls between the distals, one of them runs on to its
+    # flexion stop while it still presses the ball (its proximal stays pushed back on the open stop)
+    assert main(["sensing", "--objects", "tennis_ball", "--trial", "close", "--workers", "0", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["num_trials"] == 1 and data["confusion"]["held"]["held"] == 1
     assert data["links"]["finger_0_distal"]["recall"] == 1.0
-    assert main(["simulate", "--object", "tennis_ball", "--json", *parallel]) == 0
+    assert main(["simulate", "--object", "tennis_ball", "--json"]) == 0
     sim = json.loads(capsys.readouterr().out)
     assert sim["estimator"]["simulator_outcome"] == sim["outcome"] and sim["estimator"]["agrees"] is True
+
+
+def test_the_sweep_draws_as_a_png_with_a_column_per_encoder_field():
+    from studio.sensing_plot import sweep_png
+
+    rows = sweep_sensors([synthetic_trial(lift_s=1.2, duration_s=1.5)],
+                         values={"sensor_rate_hz": (200.0, 10.0), "sensor_noise_deg": (0.1, 2.0)})
+    png = sweep_png(rows, {"sensor_rate_hz": 200.0, "sensor_noise_deg": 0.1}, "title")
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    width = int.from_bytes(png[16:20], "big")
+    assert width == 2 * 420  # two fields, 4.2 in at 100 dpi each
+
+
+def test_studio_sensing_plot_needs_the_sweep_and_a_png_name(capsys, tmp_path):
+    assert main(["sensing", "--plot", str(tmp_path / "s.png"), "--workers", "0"]) == 2
+    assert "--sweep" in capsys.readouterr().err
+    assert main(["sensing", "--sweep", "--plot", str(tmp_path / "s.svg"), "--workers", "0"]) == 2
+    assert ".png" in capsys.readouterr().err
 
 
 def test_studio_sensing_refuses_an_unknown_object_and_zero_seeds_with_exit_2(capsys):

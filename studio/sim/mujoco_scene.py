@@ -21,11 +21,12 @@ import numpy as np
 
 from cad.mjcf import DEFAULT_RECIPE, MODEL_FILE, Recipe, mjcf_package_files
 from studio.design import MECHANISMS, GripperDesign
-from studio.errors import JobCancelledError, SimulationError
+from studio.errors import JobCancelledError, SimulationDivergedError, SimulationError
 from studio.gearmotor import SpoolDynamics
 from studio.mechanism import FingerMechanism, MotorModel
 from studio.sensors import HallEncoder
 from studio.sim.layout import MAX_HULL_VERTICES, ObjectModel, start_layout
+from studio.sim.mujoco_record import Records
 from studio.sim.outcome import Evidence, Verdict
 from studio.sim.trajectory import Trajectory
 
@@ -74,7 +75,8 @@ def _mount_palm(root: ET.Element) -> None:
     ET.SubElement(equality, "weld", name="mount_weld", body1="palm", body2="mount", solref=_fmt(MOUNT_SOLREF))
 
 
-def _add_scene(root: ET.Element, om: ObjectModel | None, pos: np.ndarray, wxyz: Sequence[float]) -> None:
+def _add_scene(root: ET.Element, om: ObjectModel | None, pos: np.ndarray, wxyz: Sequence[float],
+               margin_m: float = 0.0) -> None:
     """The mount, the table plane and the object (one convex mesh per piece) into the gripper's `<mujoco>`."""
     world = root.find("worldbody")
     asset = root.find("asset")
@@ -99,7 +101,8 @@ def _add_scene(root: ET.Element, om: ObjectModel | None, pos: np.ndarray, wxyz: 
         ET.SubElement(asset, "mesh", name=f"object_piece_{k}", vertex=_fmt(np.asarray(piece).ravel()))
         ET.SubElement(body, "geom", name=f"object_collision_{k}", type="mesh", mesh=f"object_piece_{k}",
                       contype="1", conaffinity="1", priority="1", solref=_fmt(CONTACT_SOLREF),
-                      friction=f"{finger_mu * om.friction_ratio:.9g} 0.005 0.0001", group="2")
+                      friction=f"{finger_mu * om.friction_ratio:.9g} 0.005 0.0001", group="2",
+                      margin=f"{margin_m:.9g}")
 
 
 class MjScene:
@@ -112,11 +115,13 @@ class MjScene:
         seed: seeds the placement jitter (the same draws as pybullet's scene) and the sensor noise.
         approach: "top" or "side" (see `studio.sim.layout.start_layout`).
         recipe: integrator, step and solver (`cad.mjcf.Recipe`); `time_step_s` overrides its step.
+        gripper_pose: (position_m, wxyz) of the palm frame (a planned grasp); default from `start_layout`.
     """
 
     def __init__(self, design: GripperDesign, obj: Any | None, *, mechanism: str | None = None, seed: int = 0,
                  approach: str = "top", recipe: Recipe = DEFAULT_RECIPE, time_step_s: float | None = None,
-                 object_xy_m: Sequence[float] = (0.0, 0.0), jitter: bool = True) -> None:
+                 object_xy_m: Sequence[float] = (0.0, 0.0), jitter: bool = True,
+                 gripper_pose: tuple[Sequence[float] | np.ndarray, Sequence[float]] | None = None) -> None:
         self.design = design
         self.mechanism = mechanism or design.mechanism
         if self.mechanism not in MECHANISMS:
@@ -134,7 +139,7 @@ class MjScene:
         self.object_model = layout.object_model
         files = gripper_files(design, self.mechanism, recipe)
         root = ET.fromstring(files[MODEL_FILE])
-        _add_scene(root, self.object_model, layout.object_position_m, layout.object_wxyz)
+        _add_scene(root, self.object_model, layout.object_position_m, layout.object_wxyz, recipe.object_margin_m)
         assets = {k: v for k, v in files.items() if k != MODEL_FILE}
         try:
             self.model = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"), assets)
@@ -144,12 +149,16 @@ class MjScene:
         self.dt = float(self.model.opt.timestep)
         self._index_model()
         self.data.qpos[self._q_adr] = np.tile(design.open_stops_rad, 2)  # the fingers start on their open stops
-        self.mount_pos = np.array(layout.palm_position_m, dtype=float)
-        self.mount_wxyz = tuple(float(v) for v in layout.palm_wxyz)
+        pose = gripper_pose if gripper_pose is not None else (layout.palm_position_m, layout.palm_wxyz)
+        self.mount_pos = np.array(pose[0], dtype=float)
+        self.mount_wxyz = tuple(float(v) for v in pose[1])
         self._palm_qadr = int(self.model.jnt_qposadr[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT,
                                                                        "palm_free")])
         self.place_mount(self.mount_pos, move_palm=True)
-        self._clear_the_table()
+        if gripper_pose is None:
+            self._clear_the_table()
+        else:
+            mujoco.mj_forward(self.model, self.data)
         self.mech = FingerMechanism.from_design(design, self.mechanism)
         self.motor = MotorModel.from_design(design)
         self.spool = SpoolDynamics.from_design(design)
@@ -158,12 +167,19 @@ class MjScene:
         self.t = 0.0
         self.steps = 0
         self.on_step: Callable[[MjScene], None] | None = None
+        self._mount_path: tuple[Callable[[float], Sequence[float]], np.ndarray, float] | None = None
         self.first_t = np.full((2, 2), np.nan)
         self.first_p = np.full((2, 2, 3), np.nan)
+        self._untouched = True  # a finger link has not touched the object yet
         self.max_limit_violation_rad = 0.0
-        self._q_t: list[float] = []
-        self._q: list[np.ndarray] = []
-        self._rec: list[tuple[Any, ...]] = []
+        nb = len(self.body_names)
+        #: the raw state at every record instant (RECORD_PERIOD_S); `trajectory` derives the rest
+        self.records = Records({"t_s": (), "positions_m": (nb, 3), "wxyz": (nb, 4), "q_rad": (4,), "spool_q_rad": (2,),
+                                "spool_v_rad_s": (2,), "tendon_length_m": (2,), "actuator_force": (2,),
+                                "contact_force_n": (2, 2), "contact_point_m": (2, 2, 3),
+                                "palm_contact_force_n": ()})
+        #: the joint angles at every sensor period (the hall encoders' input)
+        self.sensor_records = Records({"t_s": (), "q_rad": (4,)}, rows=1024)
         self.close_evidence: Evidence | None = None  # what the closing showed (the lift classifies on it)
         self.verdict: Verdict | None = None  # the classifier's last verdict (in the trajectory's metadata)
 
@@ -208,11 +224,23 @@ class MjScene:
         self._forces: tuple[np.ndarray, np.ndarray, float] | None = None
         self._forces_at = -1
         self._object_body = bid("object") if self.object_model is not None else -2
+        #: the object's body id (−2 in a free-air scene) and which bodies belong to the gripper
+        self.object_body_id = self._object_body
+        self.gripper_body_ids = self._body_ids[:11]  # palm first, then each finger's five parts
+        self.gripper_body_mask = np.zeros(m.nbody, dtype=bool)
+        self.gripper_body_mask[self.gripper_body_ids] = True
         # [object geom, phalanx geom] -> the phalanx's role, −1 for every other pair
         self._geom_object_role = np.full((m.ngeom, m.ngeom), -1, dtype=int)
         on_object = self._geom_body == self._object_body
         roles = self._role[self._geom_body]
         self._geom_object_role[np.ix_(on_object, roles >= 0)] = roles[roles >= 0][None, :]
+        # the same, symmetric and flat (index g1·ngeom + g2), for the roles not touched yet
+        self._pair_key = np.array([m.ngeom, 1])
+        self._pair_link = np.maximum(self._geom_object_role, self._geom_object_role.T).ravel()
+        self._untouched_role = self._pair_link.copy()
+        palm_geom = self._is_palm[self._geom_body]
+        pair_palm = np.outer(on_object, palm_geom)
+        self._pair_palm = (pair_palm | pair_palm.T).ravel()  # object against palm or knuckle
         self._gripper_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] not in (0, self._object_body)
                                and m.geom_contype[g] and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
 
@@ -258,11 +286,14 @@ class MjScene:
         rec_every = max(int(round(RECORD_PERIOD_S / self.dt)), 1)
         # chunks no longer than a sensor period, ending on every record instant
         sub = max(int(1.0 / (self.encoder.rate_hz * self.dt) + 1e-9), 1)
+        sensor = self.sensor_records
         done = 0
         while done < n:
             to_record = rec_every - self.steps % rec_every
             chunk = min(sub, n - done, to_record)
-            if self.on_step is None:
+            if self._mount_path is not None:
+                self._follow_mount(chunk)
+            elif self.on_step is None:
                 mujoco.mj_step(m, d, nstep=chunk)
             else:
                 for _ in range(chunk):
@@ -271,9 +302,10 @@ class MjScene:
             done += chunk
             self.steps += chunk
             self.t = self.steps * self.dt
-            self._q_t.append(self.t)
-            self._q.append(d.qpos[self._q_adr])
-            if np.isnan(self.first_t).any() and d.ncon:
+            k = sensor.append()
+            sensor.buf["t_s"][k] = self.t
+            d.qpos.take(self._q_adr, out=sensor.buf["q_rad"][k])
+            if self._untouched and d.ncon:
                 self._note_first_contacts()
             if self.steps % rec_every == 0:
                 self._record()
@@ -284,6 +316,23 @@ class MjScene:
                     raise JobCancelledError(f"trial cancelled at t = {self.t:.3f} s")
                 if stop is not None and stop(self):
                     return
+
+    def follow_mount(self, path: Callable[[float], Sequence[float]] | None, t0_s: float = 0.0) -> None:
+        """Move the mount along `path(t - t0_s)` (an (x, y, z) offset [m] from where it is now) at every
+        step of the following `run`s; None stops it."""
+        self._mount_path = None if path is None else (path, self.mount_pos.copy(), float(t0_s))
+
+    def _follow_mount(self, steps: int) -> None:
+        """`steps` physics steps with the mount placed on its path before each (at the step's end time)."""
+        assert self._mount_path is not None
+        path, base, t0 = self._mount_path
+        m, d, dt = self.model, self.data, self.dt
+        mount = d.mocap_pos[0]
+        for _ in range(steps):
+            x, y, z = path(self.t + dt - t0)
+            mount[0], mount[1], mount[2] = base[0] + x, base[1] + y, base[2] + z
+            self.t += dt  # the per-step clock inside a chunk (`run` sets it exactly after the chunk)
+            mujoco.mj_step(m, d)
 
     def _object_contacts(self) -> tuple[Any, np.ndarray, np.ndarray]:
         """(the contact list, indices of the contacts with the object, the other body of each)."""
@@ -296,20 +345,20 @@ class MjScene:
 
     def _note_first_contacts(self) -> None:
         contact = self.data.contact
-        geoms = contact.geom
-        # role of the phalanx in a contact with the object (−1: none); one lookup per geom pair
-        role = np.maximum(self._geom_object_role[geoms[:, 0], geoms[:, 1]],
-                          self._geom_object_role[geoms[:, 1], geoms[:, 0]])
-        untouched = np.isnan(self.first_t.ravel())
-        new = (role >= 0) & untouched[np.maximum(role, 0)]
+        # role of a phalanx not touched yet in each contact with the object (−1: none); one lookup per contact
+        role = self._untouched_role[contact.geom @ self._pair_key]
+        new = role >= 0
         if not new.any():
             return
-        dist, pos = contact.dist, contact.pos
+        dist, pos, active = contact.dist, contact.pos, contact.includemargin  # acting within its margin
         for k in np.nonzero(new)[0]:
             i, j = divmod(int(role[k]), 2)
-            if math.isnan(self.first_t[i, j]) and dist[k] < 0:
+            if math.isnan(self.first_t[i, j]) and dist[k] < active[k]:
                 self.first_t[i, j] = self.t
                 self.first_p[i, j] = pos[k]
+        self._untouched = bool(np.isnan(self.first_t).any())
+        self._untouched_role[~np.isnan(self.first_t.ravel())[np.maximum(self._untouched_role, 0)]
+                             & (self._untouched_role >= 0)] = -1
 
     def contact_forces(self) -> tuple[np.ndarray, np.ndarray, float]:
         """Summed normal force per finger link, force-weighted contact point, palm+knuckle force.
@@ -317,22 +366,26 @@ class MjScene:
         Computed once per physics step (the lift's stop test and the recorder both ask)."""
         if self._forces_at == self.steps and self._forces is not None:
             return self._forces
-        per_link: np.ndarray = np.zeros(4)
-        moment = np.zeros((4, 3))
+        force = np.zeros((2, 2))
+        point = np.full((2, 2, 3), np.nan)
         palm = 0.0
         if self.data.ncon:
-            contact, idx, other = self._object_contacts()
-            fn = self._normal_forces(contact, idx)
-            roles = self._role[other]
-            finger = roles >= 0
-            per_link = np.bincount(roles[finger], weights=fn[finger], minlength=4).astype(float)
-            pos = contact.pos[idx[finger]] * fn[finger, None]
-            for c in range(3):
-                moment[:, c] = np.bincount(roles[finger], weights=pos[:, c], minlength=4)
-            palm = float(fn[self._is_palm[other]].sum())
-        force = per_link.reshape(2, 2)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            point = np.where(force[..., None] > 0, moment.reshape(2, 2, 3) / force[..., None], np.nan)
+            contact = self.data.contact
+            keys = contact.geom @ self._pair_key  # one flat lookup per contact: its link, or palm
+            link, on_palm = self._pair_link[keys], self._pair_palm[keys]
+            idx = np.flatnonzero((link >= 0) | on_palm)
+            if len(idx):
+                fn = self._normal_forces(contact, idx)
+                r = link[idx]
+                finger = r >= 0
+                r, f = r[finger], fn[finger]
+                per_link: np.ndarray = np.bincount(r, weights=f, minlength=4).astype(float)
+                force = per_link.reshape(2, 2)
+                pos = contact.pos[idx[finger]]
+                moment = np.stack([np.bincount(r, weights=pos[:, c] * f, minlength=4) for c in range(3)], axis=1)
+                on = per_link > 0
+                point.reshape(4, 3)[on] = moment[on] / per_link[on, None]
+                palm = float(fn[on_palm[idx]].sum())
         self._forces, self._forces_at = (force, point, palm), self.steps
         return self._forces
 
@@ -363,36 +416,49 @@ class MjScene:
     # ---------------------------------------------------------------- records and checks
 
     def _record(self) -> None:
-        """Keep the raw state of this instant; `trajectory` derives the rest at once."""
-        d = self.data
+        """Write the raw state of this instant into `records`; `trajectory` derives the rest at once."""
+        d, rec = self.data, self.records
         cf, cp, palm = self.contact_forces()
-        self._rec.append((self.t, d.xpos[self._body_ids], d.xquat[self._body_ids], d.qpos[self._q_adr],
-                          d.qpos[self._spool_q], d.qvel[self._spool_v], d.ten_length[self._tendon],
-                          d.actuator_force[:2].copy(), cf, cp, palm))
+        k = rec.append()
+        b = rec.buf
+        b["t_s"][k] = self.t
+        d.xpos.take(self._body_ids, axis=0, out=b["positions_m"][k])
+        d.xquat.take(self._body_ids, axis=0, out=b["wxyz"][k])
+        d.qpos.take(self._q_adr, out=b["q_rad"][k])
+        d.qpos.take(self._spool_q, out=b["spool_q_rad"][k])
+        d.qvel.take(self._spool_v, out=b["spool_v_rad_s"][k])
+        d.ten_length.take(self._tendon, out=b["tendon_length_m"][k])
+        b["actuator_force"][k] = d.actuator_force[:2]
+        b["contact_force_n"][k] = cf
+        b["contact_point_m"][k] = cp
+        b["palm_contact_force_n"][k] = palm
 
     def _check_divergence(self) -> None:
         d = self.data
-        _, pos, _, q, *_ = self._rec[-1]
+        pos, q = self.records.last("positions_m"), self.records.last("q_rad")
         qd = d.qvel[self._v_adr]
         if not (np.isfinite(d.qvel).all() and np.isfinite(pos).all()):
-            raise SimulationError(f"diverged at t = {self.t:.3f} s: a MuJoCo state is not finite")
+            raise SimulationDivergedError(f"diverged at t = {self.t:.3f} s: a MuJoCo state is not finite")
         viol = np.maximum(self._q_lo - q, q - self._q_hi)
         worst = float(viol.max())
         self.max_limit_violation_rad = max(self.max_limit_violation_rad, worst)
         if worst > JOINT_LIMIT_SLACK_RAD:
             k = int(np.argmax(viol))
-            raise SimulationError(f"diverged at t = {self.t:.3f} s: joint finger_{k // 2}_{_LINKS[k % 2]}_joint at "
-                                  f"{q[k]:.3f} rad is {viol[k]:.2f} rad past its limits "
-                                  f"[{self._q_lo[k]:.3f}, {self._q_hi[k]:.3f}] "
-                                  f"(allowed slack {JOINT_LIMIT_SLACK_RAD} rad)")
+            raise SimulationDivergedError(f"diverged at t = {self.t:.3f} s: joint "
+                                          f"finger_{k // 2}_{_LINKS[k % 2]}_joint at "
+                                          f"{q[k]:.3f} rad is {viol[k]:.2f} rad past its limits "
+                                          f"[{self._q_lo[k]:.3f}, {self._q_hi[k]:.3f}] "
+                                          f"(allowed slack {JOINT_LIMIT_SLACK_RAD} rad)")
         if np.abs(qd).max() > MAX_JOINT_SPEED_RAD_S:
             k = int(np.argmax(np.abs(qd)))
-            raise SimulationError(f"diverged at t = {self.t:.3f} s: joint finger_{k // 2}_{_LINKS[k % 2]}_joint "
-                                  f"turns at {qd[k]:.1f} rad/s (limit {MAX_JOINT_SPEED_RAD_S})")
+            raise SimulationDivergedError(f"diverged at t = {self.t:.3f} s: joint "
+                                          f"finger_{k // 2}_{_LINKS[k % 2]}_joint "
+                                          f"turns at {qd[k]:.1f} rad/s (limit {MAX_JOINT_SPEED_RAD_S})")
         if np.abs(pos).max() > WORLD_HALF_EXTENT_M or pos[:, 2].min() < -0.5:
             out = (np.abs(pos) > WORLD_HALF_EXTENT_M).any(axis=1) | (pos[:, 2] < -0.5)
             i = int(np.argmax(out))
-            raise SimulationError(f"diverged at t = {self.t:.3f} s: {self.body_names[i]} left the world at {pos[i]}")
+            raise SimulationDivergedError(f"diverged at t = {self.t:.3f} s: {self.body_names[i]} left the world "
+                                          f"at {pos[i]}")
 
     # ---------------------------------------------------------------- state queries
 
@@ -409,10 +475,12 @@ class MjScene:
 
     def _recorded_series(self) -> dict[str, np.ndarray]:
         """The Trajectory's arrays from the raw records (drive quantities as in `studio.sim.actuation`)."""
-        if not self._rec:
+        if not len(self.records):
             self._record()
-        cols = list(zip(*self._rec, strict=True))
-        t, pos, quat, q, spool_q, spool_v, ten_len, act = (np.array(c) for c in cols[:8])
+        col = self.records.column
+        t, q, spool_q, spool_v, ten_len, act = (np.array(col(k)) for k in (
+            "t_s", "q_rad", "spool_q_rad", "spool_v_rad_s", "tendon_length_m", "actuator_force"))
+        pos, quat = np.array(col("positions_m")), np.array(col("wxyz"))
         kt = self.design.tendon_stiffness_n_per_mm
         force = kt * 1e3 * np.maximum(self._tendon_rest_m - ten_len, 0.0)
         carriage = self.design.spool_radius_mm * spool_q - force / kt
@@ -426,15 +494,14 @@ class MjScene:
         current = np.vectorize(self.motor.current_a)(torque_nmm) if torque_nmm.size else torque_nmm
         return {"t_s": t, "positions_m": pos, "wxyz": quat, "q_rad": q.reshape(-1, 2, 2), "tendon_force_n": force,
                 "carriage_mm": carriage, "motor_speed_rad_s": spool_v, "motor_current_a": current,
-                "contact_force_n": np.array(cols[8]), "contact_point_m": np.array(cols[9]),
-                "palm_contact_force_n": np.array(cols[10])}
+                **{k: np.array(col(k)) for k in ("contact_force_n", "contact_point_m", "palm_contact_force_n")}}
 
     def trajectory(self, trial: str, outcome: str, reason: str, metrics: dict[str, float]) -> Trajectory:
         series = self._recorded_series()
         t = series["t_s"]
-        q_t = np.array(self._q_t)
+        q_t = np.array(self.sensor_records.column("t_s"))
         if len(q_t):
-            sensor = self.encoder.hold(q_t, np.array(self._q).reshape(-1, 4), seed=self.seed)
+            sensor = self.encoder.hold(q_t, np.array(self.sensor_records.column("q_rad")), seed=self.seed)
             idx = np.clip(np.searchsorted(q_t, t + 1e-9, side="right") - 1, 0, len(q_t) - 1)
             sensor_rec = sensor[idx].reshape(-1, 2, 2)
         else:
@@ -455,7 +522,8 @@ class MjScene:
             "time_step_s": self.dt, "solver_iterations": rc.iterations,
             "recipe": {"integrator": rc.integrator, "solver": rc.solver, "cone": rc.cone, "impratio": rc.impratio,
                        "noslip_iterations": rc.noslip_iterations, "tolerance": rc.tolerance,
-                       "contact_solref": list(CONTACT_SOLREF), "limit_timeconst_s": rc.limit_timeconst_s},
+                       "contact_solref": list(CONTACT_SOLREF), "limit_timeconst_s": rc.limit_timeconst_s,
+                       "gripper_margin_m": rc.gripper_margin_m, "object_margin_m": rc.object_margin_m},
             "record_period_s": RECORD_PERIOD_S, "table": "MuJoCo plane at z = 0",
             "object_shape": "the object's convex collision pieces, each thinned to at most "
                             f"{MAX_HULL_VERTICES} hull vertices", "physics_steps": self.steps,
