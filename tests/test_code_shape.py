@@ -19,7 +19,6 @@ MAX_FUNCTION_LINES = 90
 
 #: Files other work is splitting at the moment: module length, function length and imports are not checked.
 ALLOWLIST = frozenset({
-    "studio/sim/trial.py",  # 740 lines: being split
     "studio/sim/mujoco_scene.py",  # 545 lines after the MuJoCo work merged: to split
 })
 

@@ -11,11 +11,13 @@ The names other modules have long imported from here are re-exported below.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
 import numpy as np
 
+from cad.mjcf import DEFAULT_RECIPE
 from studio.design import GripperDesign
 from studio.errors import SimulationDivergedError, SimulationError
 from studio.sim import world as pbw
@@ -132,9 +134,6 @@ def _run_mujoco(design: GripperDesign, obj: Any, trial: str, *, mechanism: str |
                 progress: ProgressFn | None, cancel: CancelFn | None, approach: str, time_step_s: float | None,
                 solver_iterations: int | None, verify: bool, start: Any | None) -> Trajectory:
     """`run_trial` in MuJoCo (`studio.sim.mujoco_trial`), with `verify` on its own step and iterations."""
-    import dataclasses
-
-    from cad.mjcf import DEFAULT_RECIPE
     from studio.sim.mujoco_planned import run_planned_trial
     from studio.sim.mujoco_trial import run_mujoco_trial
 
