@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import errno
+import os
 import socket
 import time
 
@@ -34,10 +35,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--lighting", choices=LIGHTING, default="full",
                    help="full: environment map and shadows (default); simple: plain lights without shadows, "
                    "much faster where the browser renders in software (no GPU)")
-    p.add_argument("--cad-processes", type=cad_processes, default=0, metavar="N",
+    p.add_argument("--cad-processes", type=cad_processes, default=None, metavar="N",
                    help="worker processes that build the printed parts, so that several tabs' rebuilds use "
-                   "every core (default 0: each tab builds on its own thread)")
+                   "every core (default: the cores, at most 2, or 0 on one core; 0: each tab builds on its "
+                   "own thread)")
     p.set_defaults(handler=_serve)
+
+
+def default_cad_processes() -> int:
+    """The cores, at most 2; none on a one-core machine (there the pool's round trips would only cost)."""
+    cores = os.cpu_count() or 1
+    return 0 if cores < 2 else min(2, cores)
 
 
 def cad_processes(text: str) -> int:
@@ -95,7 +103,7 @@ def _serve(args: argparse.Namespace) -> int:
 
     app = StudioApp(host=args.host, port=args.port, designs_dir=args.designs_dir, design=design,
                     lighting=args.lighting, token=not args.no_token, allowed_hosts=tuple(args.allow_host),
-                    cad_processes=args.cad_processes)
+                    cad_processes=default_cad_processes() if args.cad_processes is None else args.cad_processes)
     print(f"Gripper Studio: {app.url}  (designs in {app.store.directory}; Ctrl+C to stop)", flush=True)
     try:
         while True:
