@@ -18,9 +18,7 @@ MAX_MODULE_LINES = 520
 MAX_FUNCTION_LINES = 90
 
 #: Files other work is splitting at the moment: module length, function length and imports are not checked.
-ALLOWLIST = frozenset({
-    "studio/sim/mujoco_scene.py",  # 545 lines after the MuJoCo work merged: to split
-})
+ALLOWLIST: frozenset[str] = frozenset()
 
 #: What a function may import: modules that load pybullet, MuJoCo, viser, dask or matplotlib.
 DEFERRED = ("studio.sim", "studio.sim.mujoco_", "studio.server", "studio.session", "studio.detection",

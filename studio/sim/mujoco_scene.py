@@ -18,15 +18,17 @@ from typing import Any
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
 
-from cad.mjcf import DEFAULT_RECIPE, MODEL_FILE, Recipe, mjcf_package_files
+from cad.mjcf import DEFAULT_RECIPE, MODEL_FILE, Recipe
 from studio.design import MECHANISMS, GripperDesign
 from studio.errors import JobCancelledError, SimulationDivergedError, SimulationError
 from studio.gearmotor import SpoolDynamics
 from studio.mechanism import FingerMechanism, MotorModel
 from studio.sensors import HallEncoder
-from studio.sim.layout import MAX_HULL_VERTICES, ObjectModel, start_layout
+from studio.sim.layout import MAX_HULL_VERTICES, start_layout
 from studio.sim.mujoco_record import Records
+from studio.sim.mujoco_xml import CONTACT_SOLREF, add_scene, gripper_files
 from studio.sim.outcome import Evidence, Verdict
 from studio.sim.trajectory import Trajectory
 
@@ -36,73 +38,8 @@ TABLE_CLEARANCE_M = 0.008
 WORLD_HALF_EXTENT_M = 3.0
 JOINT_LIMIT_SLACK_RAD = 0.35
 MAX_JOINT_SPEED_RAD_S = 200.0
-#: Contact softness (time constant, damping ratio); 2·dt is the stiffest MuJoCo allows.
-CONTACT_SOLREF = (0.004, 1.0)
-MOUNT_SOLREF = (0.004, 1.0)
-
 _LINKS = ("proximal", "distal")
 _ROLES = ("knuckle", "proximal", "distal", "carriage", "spool")
-_MODEL_CACHE: dict[tuple[Any, ...], dict[str, bytes]] = {}
-
-
-def gripper_files(design: GripperDesign, mechanism: str, recipe: Recipe) -> dict[str, bytes]:
-    """The MJCF package without visual meshes, built once per design, mechanism and recipe."""
-    key = (tuple(sorted(design.to_dict().items())), mechanism, recipe)
-    files = _MODEL_CACHE.get(key)
-    if files is None:
-        files = mjcf_package_files(design, "draft", mechanism=mechanism, visual=False, recipe=recipe)
-        _MODEL_CACHE[key] = files
-    return files
-
-
-def _fmt(values: Sequence[float] | np.ndarray) -> str:
-    return " ".join(f"{float(v):.9g}" for v in values)
-
-
-def _mount_palm(root: ET.Element) -> None:
-    """Free the palm and weld it to a mocap mount: the mount moves kinematically, the palm follows
-    through a stiff soft weld and so has a velocity (a teleported mocap palm has none, and the
-    fingers' contacts lost the object on the lift)."""
-    world = root.find("worldbody")
-    palm = root.find("worldbody/body[@name='palm']")
-    assert world is not None and palm is not None
-    del palm.attrib["mocap"]
-    palm.insert(0, ET.Element("freejoint", name="palm_free"))
-    ET.SubElement(world, "body", name="mount", mocap="true", pos="0 0 0")
-    equality = root.find("equality")
-    if equality is None:
-        equality = ET.SubElement(root, "equality")
-    ET.SubElement(equality, "weld", name="mount_weld", body1="palm", body2="mount", solref=_fmt(MOUNT_SOLREF))
-
-
-def _add_scene(root: ET.Element, om: ObjectModel | None, pos: np.ndarray, wxyz: Sequence[float],
-               margin_m: float = 0.0) -> None:
-    """The mount, the table plane and the object (one convex mesh per piece) into the gripper's `<mujoco>`."""
-    world = root.find("worldbody")
-    asset = root.find("asset")
-    assert world is not None and asset is not None
-    _mount_palm(root)
-    mu_table = om.friction_ratio if om is not None else 1.0
-    # MuJoCo takes the higher-priority geom's friction: table-object and finger-object contacts get
-    # pybullet's products (the table is neutral there, 1.0 × μ_object; fingers μ_finger × μ_object)
-    ET.SubElement(world, "geom", name="table", type="plane", size="3 3 0.1", contype="1", conaffinity="1",
-                  priority="2", friction=f"{mu_table:.9g} 0.005 0.0001", solref=_fmt(CONTACT_SOLREF))
-    if om is None:
-        return
-    body = ET.SubElement(world, "body", name="object", pos=_fmt(pos), quat=_fmt(wxyz))
-    ET.SubElement(body, "freejoint", name="object_free")
-    i = np.asarray(om.inertia_kg_m2, dtype=float)
-    if i.shape == (3,):
-        i = np.diag(i)
-    ET.SubElement(body, "inertial", pos=_fmt(om.com_m), mass=f"{om.mass_kg:.9g}",
-                  fullinertia=_fmt((i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2])))
-    finger_mu = float(root.find("default/default/geom[@friction]").get("friction").split()[0])  # type: ignore[union-attr]
-    for k, piece in enumerate(om.pieces_m):
-        ET.SubElement(asset, "mesh", name=f"object_piece_{k}", vertex=_fmt(np.asarray(piece).ravel()))
-        ET.SubElement(body, "geom", name=f"object_collision_{k}", type="mesh", mesh=f"object_piece_{k}",
-                      contype="1", conaffinity="1", priority="1", solref=_fmt(CONTACT_SOLREF),
-                      friction=f"{finger_mu * om.friction_ratio:.9g} 0.005 0.0001", group="2",
-                      margin=f"{margin_m:.9g}")
 
 
 class MjScene:
@@ -139,7 +76,7 @@ class MjScene:
         self.object_model = layout.object_model
         files = gripper_files(design, self.mechanism, recipe)
         root = ET.fromstring(files[MODEL_FILE])
-        _add_scene(root, self.object_model, layout.object_position_m, layout.object_wxyz, recipe.object_margin_m)
+        add_scene(root, self.object_model, layout.object_position_m, layout.object_wxyz, recipe.object_margin_m)
         assets = {k: v for k, v in files.items() if k != MODEL_FILE}
         try:
             self.model = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"), assets)
@@ -486,7 +423,7 @@ class MjScene:
         carriage = self.design.spool_radius_mm * spool_q - force / kt
         for i, (_, local) in enumerate(self._carriage):
             b, k = 1 + 5 * i + 3, 1 + 5 * i
-            rot = _wxyz_to_matrix(quat[:, k])
+            rot = wxyz_matrices(quat[:, k])
             offset = local[None, :] - np.outer(carriage[:, i] * 1e-3, (0.0, 0.0, 1.0))
             pos[:, b] = pos[:, k] + np.einsum("tij,tj->ti", rot, offset)
             quat[:, b] = quat[:, k]
@@ -535,11 +472,6 @@ class MjScene:
         }
 
 
-def _wxyz_to_matrix(q: np.ndarray) -> np.ndarray:
-    """(T, 4) unit quaternions wxyz to (T, 3, 3) rotation matrices."""
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
-    ], axis=1)
+def wxyz_matrices(q: np.ndarray) -> np.ndarray:
+    """(T, 4) unit quaternions wxyz to (T, 3, 3) rotation matrices (scipy's Rotation)."""
+    return Rotation.from_quat(np.asarray(q, dtype=float), scalar_first=True).as_matrix()

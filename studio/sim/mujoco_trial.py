@@ -17,7 +17,7 @@ import numpy as np
 from cad.mjcf import DEFAULT_RECIPE, Recipe
 from studio.design import GripperDesign
 from studio.errors import SimulationDivergedError, SimulationError
-from studio.sim.mujoco_scene import MjScene, _wxyz_to_matrix
+from studio.sim.mujoco_scene import MjScene, wxyz_matrices
 from studio.sim.outcome import PRESS_FORCE_N, Evidence, classify, fingers_pressing
 from studio.sim.trajectory import Trajectory
 from studio.sim.trial import (
@@ -80,7 +80,7 @@ def close_in_mujoco(scene: MjScene, progress: ProgressFn | None = None,
     p_end, _ = scene.object_pose()
     d = (p_end - p_settled) * 1e3
     force, _, palm = scene.contact_forces()
-    axis = _wxyz_to_matrix(np.asarray([scene.mount_wxyz]))[0, :, 2]  # the palm's +z: where the fingers point
+    axis = wxyz_matrices(np.asarray([scene.mount_wxyz]))[0, :, 2]  # the palm's +z: where the fingers point
     ev = Evidence(touched=bool(np.isfinite(scene.first_t).any()),
                   squeeze_n=(float(force[0].sum()), float(force[1].sum())),
                   approach_displacement_mm=float(d @ axis), displacement_mm=float(np.linalg.norm(d)),
