@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import trimesh
 import viser.transforms as vtf
+from studio_tabs import plan_in_tab
 from viser_client import HeadlessClient
 
 from studio.design import FIELD_SPECS, GripperDesign
@@ -462,14 +463,7 @@ def test_compare_replays_every_mechanism_side_by_side_with_the_outcome_table(app
 
 def test_planning_grasps_shows_each_grasp_with_its_volume_epsilon_and_the_pool_q(app, client):
     tab = _tab(app)
-    client.set_value("Object", "tennis_ball")
-    client.wait_for(lambda: tab.session.object_name == "tennis_ball", timeout=60)
-    client.set_value("Grasps per object", 8)
-    client.wait_for(lambda: tab.grasps.grasps_per_object.value == 8)
-    client.click("Plan grasps on this object")
-    client.wait_for(lambda: tab.session.pool is not None, timeout=60)
-    tab.worker.wait_idle()
-    pool = tab.session.pool
+    pool = plan_in_tab(client, tab, "tennis_ball", 8, timeout=60)
     assert 0 < len(pool) <= 8
     assert f"{pool.total_quality():.4g}" in tab.grasps.grasp_info.content
     assert f"{pool.volume[0]:.4g}" in tab.grasps.grasp_info.content

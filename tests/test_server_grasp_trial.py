@@ -3,28 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+from studio_tabs import first_tab, plan_in_tab
 
-from studio.server.app import StudioApp
-from studio.server.tab import StudioTab
 from studio.sim.outcome import OUTCOME_CLASSES
 
 
-def _tab(app: StudioApp) -> StudioTab:
-    tab = app.wait_for_tabs(1)[0]
-    tab.worker.wait_idle()
-    return tab
-
-
 def test_a_selected_planned_grasp_runs_as_a_lift_from_its_pose_and_replays(app, client):
-    tab = _tab(app)
-    client.set_value("Object", "tennis_ball")
-    client.wait_for(lambda: tab.session.object_name == "tennis_ball", timeout=60)
-    client.set_value("Grasps per object", 3)
-    client.wait_for(lambda: tab.grasps.grasps_per_object.value == 3)
-    client.click("Plan grasps on this object")
-    client.wait_for(lambda: tab.session.pool is not None, timeout=120)
-    tab.worker.wait_idle()
-    pool = tab.session.pool
+    tab = first_tab(app)
+    pool = plan_in_tab(client, tab, "tennis_ball", 3)
     assert pool is not None and len(pool) >= 1
     k = len(pool)  # the last grasp (the slider counts from 1)
     if k > 1:

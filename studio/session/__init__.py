@@ -48,13 +48,8 @@ from studio.sim.trial import TRIALS as TRIALS
 class Session(OptimisationPart, SimulationPart, GraspsPart, ArtefactsPart):
     """One studio tab's state and every action the tab can take, without a browser.
 
-    Args:
-        design: the starting design; None restores the autosaved design (or the default).
-        store: where designs are autosaved and saved by name; None uses `default_designs_dir()`.
-        autosave: write the current design to the store after every accepted edit (the server
-            turns this off and calls `autosave_now()` once a slider settles).
-        slot: the autosave slot (one per browser tab); None is the slot-less autosave of scripts.
-        cad_pool: where parts missing from the cache are built (None: on the calling thread).
+    Its arguments are SessionState's (design, store, autosave, slot, cad_pool); each part's methods
+    are documented in its module (history, artefacts, scene, simulation, grasps, optimisation).
     """
 
 
