@@ -124,7 +124,7 @@ def test_a_light_object_is_held_through_lift_and_shake_by_fingers_that_open_to_p
 
 
 def test_a_lying_cylinder_does_not_roll_by_itself_on_the_table():
-    """Notes §7: a cylinder on plane.urdf rolled 8.5 mm in 2 s; on the true plane it must stay."""
+    """A cylinder lying on pybullet_data's plane.urdf rolled 8.5 mm in 2 s by itself; on the true plane it must stay."""
     obj = get_object("pet_bottle_500ml_empty")
     scene = Scene(GripperDesign(), obj, gripper_pose=((0.0, 0.0, 1.0), (1.0, 0.0, 0.0, 0.0)))
     try:
