@@ -16,7 +16,7 @@ ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--d
         "--disable-sync", "--no-first-run", "--disable-quic"]
 
 
-def main(out: str, preview: float = 0.45, simulate_out: str | None = None) -> None:
+def main(out: str, preview: float = 0.2, simulate_out: str | None = None) -> None:
     with tempfile.TemporaryDirectory() as designs, tempfile.TemporaryDirectory() as udd, sync_playwright() as p:
         app = StudioApp(port=0, designs_dir=designs)
         try:
