@@ -19,6 +19,7 @@ from studio.design import GripperDesign
 from studio.errors import SimulationDivergedError, SimulationError
 from studio.sim.mujoco_scene import MjScene, wxyz_matrices
 from studio.sim.outcome import PRESS_FORCE_N, Evidence, classify, fingers_pressing
+from studio.sim.sequence import progress_slice
 from studio.sim.trajectory import Trajectory
 from studio.sim.trial import (
     HOLD_S,
@@ -29,7 +30,6 @@ from studio.sim.trial import (
     SHAKE_S,
     CancelFn,
     ProgressFn,
-    _progress_slice,
     close_time_limit_s,
     lift_dropped,
     lift_mount_offset_m,
@@ -147,11 +147,11 @@ def run_in_scene(scene: MjScene, trial: str, progress: ProgressFn | None = None,
         raise SimulationError(f"trial {trial!r} is not available in MuJoCo; choose one of: {', '.join(TRIALS)} "
                               "(pick_place needs the pybullet arm)")
     try:
-        outcome, reason, metrics = close_in_mujoco(scene, _progress_slice(progress, 0.0, 0.5 if trial == "lift"
+        outcome, reason, metrics = close_in_mujoco(scene, progress_slice(progress, 0.0, 0.5 if trial == "lift"
                                                                           else 1.0), cancel)
         if trial == "lift":
             if outcome in KEPT:
-                outcome, reason, more = lift_in_mujoco(scene, _progress_slice(progress, 0.5, 1.0), cancel)
+                outcome, reason, more = lift_in_mujoco(scene, progress_slice(progress, 0.5, 1.0), cancel)
                 metrics.update(more)
             else:
                 reason = f"not lifted: {reason}"

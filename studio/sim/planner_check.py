@@ -33,8 +33,9 @@ from studio.design import GripperDesign
 from studio.errors import SimulationError
 from studio.grasp.planner import Grasp, object_name, plan_grasps
 from studio.sim.layout import StartLayout, start_layout
+from studio.sim.phases import close_phase
 from studio.sim.trajectory import ENGINES
-from studio.sim.trial import CONTACT_FORCE_N, SETTLE_S, Scene, _close
+from studio.sim.trial import CONTACT_FORCE_N, SETTLE_S, Scene
 
 #: The four finger links in the order used by every array here (finger-major, proximal first).
 LINKS: tuple[str, ...] = tuple(f"finger_{i}_{k}" for i in range(2) for k in ("proximal", "distal"))
@@ -321,7 +322,7 @@ def _run_one(design: GripperDesign, obj: Any, layout: StartLayout, grasp: Grasp,
         if why is not None:
             return Skipped(name, index, why)
         start_pen = _penetration_m(scene, scene.object_id) * 1e3
-        return measure_row(grasp, index, scene, start_pen, lambda: _close(scene, None, None),
+        return measure_row(grasp, index, scene, start_pen, lambda: close_phase(scene, None, None),
                            lambda: np.array(scene.q_full[-4:]).reshape(2, 2), lambda: sim_first_touch_q(scene))
     finally:
         scene.close_world()

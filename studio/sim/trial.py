@@ -30,7 +30,6 @@ from studio.sim.outcome import CONTACT_FORCE_N as CONTACT_FORCE_N
 from studio.sim.outcome import EJECT_DISPLACEMENT_MM as EJECT_DISPLACEMENT_MM
 from studio.sim.outcome import Evidence
 from studio.sim.phases import close_phase, lift_phase, scene_verdict
-from studio.sim.phases import close_phase as _close  # noqa: F401  (studio.sim.planner_check imports this name)
 from studio.sim.pick_place import run_pick_place
 from studio.sim.scene import RECORD_PERIOD_S as RECORD_PERIOD_S
 from studio.sim.scene import Scene as Scene
@@ -46,7 +45,6 @@ from studio.sim.sequence import close_time_limit_s as close_time_limit_s
 from studio.sim.sequence import lift_dropped as lift_dropped
 from studio.sim.sequence import lift_mount_offset_m as lift_mount_offset_m
 from studio.sim.sequence import progress_slice
-from studio.sim.sequence import progress_slice as _progress_slice  # noqa: F401  (studio.sim.mujoco_trial imports it)
 from studio.sim.sequence import spools_stalled as spools_stalled
 from studio.sim.trajectory import ENGINES as ENGINES
 from studio.sim.trajectory import Trajectory
