@@ -106,7 +106,7 @@ class StudioApp:
         query = f"?token={self.token}" if self.token else ""
         return f"http://{shown}:{self.port}/{query}"
 
-    def _claim_slot(self, slot: str, claimant: StudioTab) -> None:
+    def _claim_slot(self, slot: str, claimant: object) -> None:
         with self._tabs_lock:
             holders = [t for t in self.tabs.values() if t is not claimant and t.session.slot == slot]
         for tab in holders:

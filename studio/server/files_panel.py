@@ -4,16 +4,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import viser
 
 from studio.errors import StudioError
-from studio.server.tab_config import MAX_DESIGN_FILE_BYTES
+from studio.server.simulate_panel import SimulatePanel
+from studio.server.tab_config import MAX_DESIGN_FILE_BYTES, TabHost
 from studio.server.upload import UploadGuard
-
-if TYPE_CHECKING:  # the tab module imports this one
-    from studio.server.tab import StudioTab
 
 NONE_SAVED = "(none)"
 
@@ -21,8 +19,9 @@ NONE_SAVED = "(none)"
 class FilesPanel:
     """The Files tab's controls; every action is a Session call queued on the tab's worker."""
 
-    def __init__(self, tab: StudioTab, gui: viser.GuiApi) -> None:
+    def __init__(self, tab: TabHost, gui: viser.GuiApi, sim: SimulatePanel) -> None:
         self.tab = tab
+        self.sim = sim  # the Simulate tab: its progress bar, Cancel button, player and replay page
         session = tab.session
         with gui.add_folder("Download"):
             for label, job in (
@@ -31,7 +30,7 @@ class FilesPanel:
                 ("Download URDF package", lambda: ("gripper_urdf.zip", session.export_urdf_zip())),
                 ("Download everything (zip)", lambda: ("gripper_bundle.zip", session.export_bundle())),
                 ("Download design (TOML)", lambda: ("gripper_design.toml", session.export_design())),
-                ("Download replay (HTML)", tab.sim.replay_page),
+                ("Download replay (HTML)", self.sim.replay_page),
                 ("Download trajectory (npz)", lambda: ("trajectory.npz", session.export_trajectory())),
             ):
                 b = gui.add_button(label, icon=viser.Icon.DOWNLOAD)

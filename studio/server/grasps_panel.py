@@ -2,22 +2,22 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import viser
 
 from studio.errors import StudioError
+from studio.server.simulate_panel import SimulatePanel
+from studio.server.tab_config import TabHost
 from studio.session import format_comparison, format_grasp, format_outcome
-
-if TYPE_CHECKING:  # the tab module imports this one
-    from studio.server.tab import StudioTab
 
 
 class GraspsPanel:
     """The Grasps tab's controls; every action is a Session call queued on the tab's worker."""
 
-    def __init__(self, tab: StudioTab, gui: viser.GuiApi) -> None:
+    def __init__(self, tab: TabHost, gui: viser.GuiApi, sim: SimulatePanel) -> None:
         self.tab = tab
+        self.sim = sim  # the Simulate tab: its progress bar, Cancel button, player and replay page
         self.grasps_per_object: Any = gui.add_slider("Grasps per object", min=1, max=100, step=1, initial_value=42)
         self.plan_button = gui.add_button("Plan grasps on this object", icon=viser.Icon.HAND_GRAB)
         self.plan_button.on_click(lambda _e: tab.start_job("plan", lambda: self._plan(False)))
@@ -43,7 +43,7 @@ class GraspsPanel:
 
     def _plan(self, library: bool) -> None:
         n = int(self.grasps_per_object.value)
-        pool = self.tab.sim.run_with_progress(
+        pool = self.sim.run_with_progress(
             "planning grasps", lambda progress, cancel: self.tab.session.plan_grasps(
                 n, library=library, progress=progress, cancel=cancel),
             buttons=(self.plan_button, self.pool_button), bar=self.grasp_progress, text=self.grasp_info)
@@ -83,10 +83,10 @@ class GraspsPanel:
             raise StudioError("no planned grasp to simulate: plan grasps first")
         index = min(int(self.grasp_index.value), len(pool)) - 1
         trial = self.grasp_trial.value
-        buttons = (self.grasp_sim_button, self.grasp_compare_button, tab.sim.simulate_button,
-                   tab.sim.compare_button)
+        buttons = (self.grasp_sim_button, self.grasp_compare_button, self.sim.simulate_button,
+                   self.sim.compare_button)
         if every_mechanism:
-            rows = tab.sim.run_with_progress(
+            rows = self.sim.run_with_progress(
                 f"running grasp {index + 1} ({trial}) with every mechanism",
                 lambda progress, cancel: tab.session.compare(trial, progress=progress, cancel=cancel, grasp=index),
                 buttons=buttons, bar=self.grasp_progress, text=self.grasp_outcome)
@@ -94,14 +94,14 @@ class GraspsPanel:
             traj = tab.session.last_trajectory
             assert traj is not None
         else:
-            traj = tab.sim.run_with_progress(
+            traj = self.sim.run_with_progress(
                 f"simulating grasp {index + 1} ({trial})",
                 lambda progress, cancel: tab.session.simulate(trial, progress=progress, cancel=cancel, grasp=index),
                 buttons=buttons, bar=self.grasp_progress, text=self.grasp_outcome)
             self.grasp_outcome.content = format_outcome(traj)
-        tab.sim.outcome.content = self.grasp_outcome.content
+        self.sim.outcome.content = self.grasp_outcome.content
         with tab.client.atomic():
             tab.view.clear_grasp()
         tab.grasp_mode = False
-        tab.sim.show_replay(traj)
+        self.sim.show_replay(traj)
         tab.notify("Grasp simulated", f"grasp {index + 1}: {traj.outcome}", color="green")

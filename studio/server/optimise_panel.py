@@ -2,22 +2,22 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import viser
 
+from studio.server.simulate_panel import SimulatePanel
+from studio.server.tab_config import TabHost
 from studio.session import format_optimum
-
-if TYPE_CHECKING:  # the tab module imports this one
-    from studio.server.tab import StudioTab
 
 
 class OptimisePanel:
     """The Optimise tab's controls; the run is a Session call queued on the tab's worker."""
 
-    def __init__(self, tab: StudioTab, gui: viser.GuiApi) -> None:
+    def __init__(self, tab: TabHost, gui: viser.GuiApi, sim: SimulatePanel) -> None:
         self.tab = tab
+        self.sim = sim  # the Simulate tab: its progress bar, Cancel button, player and replay page
         self.opt_iterations: Any = gui.add_slider("Iterations", min=1, max=200, step=1, initial_value=20,
                                                   hint="proposals after the seed (the paper: 200)")
         self.opt_scope: Any = gui.add_dropdown("Objects", ("this object", "the library"), initial_value="this object")
@@ -50,7 +50,7 @@ class OptimisePanel:
             self.opt_plot.visible = True
 
         library = self.opt_scope.value == "the library"
-        result = self.tab.sim.run_with_progress(
+        result = self.sim.run_with_progress(
             "optimising", lambda _p, cancel: self.tab.session.optimise(
                 int(self.opt_iterations.value), library=library, per_object=int(self.opt_grasps.value),
                 progress=step, cancel=cancel),

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import Any, TypeVar
 
 import viser
 
@@ -11,12 +11,9 @@ from studio.errors import StudioError
 from studio.server.player import Player
 from studio.server.plots import TrajectoryPlots
 from studio.server.replay import replay_html
-from studio.server.tab_config import NO_OBJECT, PLOT_TITLES
+from studio.server.tab_config import NO_OBJECT, PLOT_TITLES, TabHost
 from studio.server.upload import UploadGuard
 from studio.session import ENGINES, TRIALS, format_comparison, format_outcome, trajectory_series
-
-if TYPE_CHECKING:  # the tab module imports this one
-    from studio.server.tab import StudioTab
 
 T = TypeVar("T")
 #: A long Session job: called with (progress(fraction), cancelled()) and returns its result.
@@ -26,7 +23,7 @@ Job = Callable[[Callable[[float], None], Callable[[], bool]], T]
 class SimulatePanel:
     """The Simulate tab's controls; every action is a Session call queued on the tab's worker."""
 
-    def __init__(self, tab: StudioTab, gui: viser.GuiApi) -> None:
+    def __init__(self, tab: TabHost, gui: viser.GuiApi) -> None:
         self.tab = tab
         session = tab.session
         with gui.add_folder("Object"):

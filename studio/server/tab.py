@@ -115,11 +115,11 @@ class StudioTab:
             self.sim = SimulatePanel(self, gui)
         self.player = self.sim.player
         with tabs.add_tab("Grasps", viser.Icon.HAND_GRAB):
-            self.grasps = GraspsPanel(self, gui)
+            self.grasps = GraspsPanel(self, gui, self.sim)
         with tabs.add_tab("Optimise", viser.Icon.CHART_LINE):
-            self.optimise = OptimisePanel(self, gui)
+            self.optimise = OptimisePanel(self, gui, self.sim)
         with tabs.add_tab("Files", viser.Icon.DOWNLOAD):
-            self.files = FilesPanel(self, gui)
+            self.files = FilesPanel(self, gui, self.sim)
         with tabs.add_tab("Help", viser.Icon.HELP):
             gui.add_markdown(help_text())
 

@@ -2,20 +2,23 @@
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
-from typing import TYPE_CHECKING, Literal
+from typing import Literal, Protocol
+
+import viser
 
 from studio.cad_pool import CadPool
 from studio.design import GripperDesign
 from studio.errors import StudioError
 from studio.server.outbox import STUCK_S
+from studio.server.player import Player
+from studio.server.scene import StudioView
+from studio.server.upload import UploadGuard
 from studio.server.worker import FairGate
-from studio.session import MAX_UPLOAD_BYTES, DesignStore
-
-if TYPE_CHECKING:  # the tab module imports this one
-    from studio.server.tab import StudioTab
+from studio.session import MAX_UPLOAD_BYTES, Change, DesignStore, Session
 
 #: While a slider moves, meshes rebuild at draft resolution; once no value arrived for this long,
 #: they rebuild at print resolution (viser 1.1.1 sliders have no release event).
@@ -45,8 +48,8 @@ class TabConfig:
     max_upload_bytes: int = MAX_UPLOAD_BYTES
     #: The design a tab seen for the first time starts from; None: the most recent autosave of any tab.
     initial_design: GripperDesign | None = None
-    #: Called when a tab takes its slot: any other tab holding that slot must take a new one.
-    claim_slot: Callable[[str, StudioTab], None] = lambda _slot, _tab: None
+    #: Called when a tab takes its slot (the slot, the tab): any other tab holding it must take a new one.
+    claim_slot: Callable[[str, object], None] = lambda _slot, _tab: None
     #: the turns of all tabs' interactive jobs (None: every tab's worker runs whenever it likes)
     gate: FairGate | None = None
     #: a client whose queued messages are not taken for this long is disconnected (studio.server.outbox)
@@ -80,3 +83,26 @@ class TabStats:
     settled_design: GripperDesign | None = None
     #: (event received, mesh update queued) perf_counter pairs of the last edits.
     latencies: list[tuple[float, float]] = field(default_factory=list)
+
+
+class TabHost(Protocol):
+    """What a panel uses of its tab (studio.server.tab.StudioTab), so that no panel imports the tab."""
+
+    session: Session
+    client: viser.ClientHandle
+    config: TabConfig
+    view: StudioView
+    uploads: UploadGuard
+    player: Player
+    cancel: threading.Event
+    grasp_mode: bool
+
+    def submit(self, key: str, fn: Callable[[], None]) -> None: ...
+
+    def start_job(self, key: str, fn: Callable[[], None]) -> None: ...
+
+    def notify(self, title: str, body: str, *, color: NoteColor = "blue") -> None: ...
+
+    def show_layout(self) -> None: ...
+
+    def after_design_change(self, change: Change | None, what: str) -> None: ...

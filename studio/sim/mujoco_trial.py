@@ -19,9 +19,7 @@ from studio.design import GripperDesign
 from studio.errors import SimulationDivergedError, SimulationError
 from studio.sim.mujoco_scene import MjScene, wxyz_matrices
 from studio.sim.outcome import PRESS_FORCE_N, Evidence, classify, fingers_pressing
-from studio.sim.sequence import progress_slice
-from studio.sim.trajectory import Trajectory
-from studio.sim.trial import (
+from studio.sim.sequence import (
     HOLD_S,
     KEPT,
     LIFT_HEIGHT_M,
@@ -33,8 +31,10 @@ from studio.sim.trial import (
     close_time_limit_s,
     lift_dropped,
     lift_mount_offset_m,
+    progress_slice,
     spools_stalled,
 )
+from studio.sim.trajectory import Trajectory
 
 TRIALS = ("close", "lift")
 
