@@ -11,7 +11,7 @@ import trimesh
 from cad.assembly import INSTANCES, assemble, check_collisions
 from cad.check import PART_COUNTS, check_parts, total_printed_mass_g
 from cad.export import export_3mf_download, export_stl_bytes, export_urdf_files, export_zip_bytes, plate_layouts
-from cad.part import PART_NAMES, Part, build_part, build_parts, part_is_built
+from cad.part import PART_NAMES, Part, build_part, build_parts, parts_to_build
 from studio.derived import derive
 from studio.design import GripperDesign, design_to_text
 from studio.errors import StudioError
@@ -50,11 +50,10 @@ class ArtefactsPart(SessionState):
         """
         if self.cad_pool is not None:
             return self.cad_pool.build_next_part(self._design, resolution)
-        for name in PART_NAMES:
-            if not part_is_built(self._design, name, resolution):
-                build_part(self._design, name, resolution)
-                return name
-        return None
+        missing = parts_to_build(self._design, resolution)[:1]
+        for name in missing:
+            build_part(self._design, name, resolution)
+        return missing[0] if missing else None
 
     def parts(self, resolution: str = "draft") -> dict[str, trimesh.Trimesh]:
         """Meshes (mm, print frame) of every printed part; `preview_poses` poses them."""

@@ -9,19 +9,17 @@ object's displacement, first touches, and for the lift the height gained and the
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
 from cad.mjcf import DEFAULT_RECIPE, Recipe
 from studio.design import GripperDesign
-from studio.errors import SimulationDivergedError, SimulationError
+from studio.errors import SimulationError
 from studio.sim.mujoco_scene import MjScene, wxyz_matrices
 from studio.sim.outcome import PRESS_FORCE_N, Evidence, classify, fingers_pressing
 from studio.sim.sequence import (
     HOLD_S,
-    KEPT,
     LIFT_HEIGHT_M,
     LIFT_S,
     SETTLE_S,
@@ -31,7 +29,7 @@ from studio.sim.sequence import (
     close_time_limit_s,
     lift_dropped,
     lift_mount_offset_m,
-    progress_slice,
+    run_phases,
     spools_stalled,
 )
 from studio.sim.trajectory import Trajectory
@@ -146,19 +144,5 @@ def run_in_scene(scene: MjScene, trial: str, progress: ProgressFn | None = None,
     if trial not in TRIALS:
         raise SimulationError(f"trial {trial!r} is not available in MuJoCo; choose one of: {', '.join(TRIALS)} "
                               "(pick_place needs the pybullet arm)")
-    try:
-        outcome, reason, metrics = close_in_mujoco(scene, progress_slice(progress, 0.0, 0.5 if trial == "lift"
-                                                                          else 1.0), cancel)
-        if trial == "lift":
-            if outcome in KEPT:
-                outcome, reason, more = lift_in_mujoco(scene, progress_slice(progress, 0.5, 1.0), cancel)
-                metrics.update(more)
-            else:
-                reason = f"not lifted: {reason}"
-    except SimulationDivergedError as exc:  # as in pybullet: the verdict `diverged`, with the engine's reason
-        ev = Evidence(touched=bool(np.isfinite(scene.first_t).any()), squeeze_n=(math.nan, math.nan),
-                      approach_displacement_mm=math.nan, displacement_mm=math.nan, diverged=str(exc))
-        outcome, reason, metrics = _verdict(scene, ev, {})
-    if progress is not None:
-        progress(1.0)
+    outcome, reason, metrics = run_phases(scene, trial, close_in_mujoco, lift_in_mujoco, _verdict, progress, cancel)
     return scene.trajectory(trial, outcome, reason, metrics)

@@ -13,6 +13,9 @@ from typing import Any
 
 import numpy as np
 
+from studio.errors import SimulationDivergedError
+from studio.sim.outcome import Evidence
+
 #: The object settles on the table this long before the motor starts.
 SETTLE_S = 0.2
 #: Closing has stalled when both spools turn slower than this fraction of no-load speed while
@@ -86,3 +89,32 @@ def lift_dropped(object_z_m: float, z0_m: float, tau_s: float, in_contact: tuple
     """The object is falling out: no finger presses and it lags well below the rising mount."""
     return not any(in_contact) and object_z_m < z0_m + 0.5 * LIFT_HEIGHT_M * smooth(tau_s / LIFT_S) - 0.01
 
+
+#: A phase of a trial: (scene, progress, cancel) -> (outcome, reason, metrics).
+Phase = Callable[[Any, "ProgressFn | None", "CancelFn | None"], tuple[str, str, dict[str, float]]]
+#: The verdict of a scene from its evidence: (scene, evidence, metrics) -> (outcome, reason, metrics).
+SceneVerdict = Callable[[Any, Evidence, dict[str, float]], tuple[str, str, dict[str, float]]]
+
+
+def run_phases(scene: Any, trial: str, close: Phase, lift: Phase, verdict: SceneVerdict,
+               progress: ProgressFn | None, cancel: CancelFn | None) -> tuple[str, str, dict[str, float]]:
+    """Close, then lift if the close kept the object; in either engine's scene.
+
+    A diverged physics becomes the verdict `diverged` with the engine's reason, as both engines report it.
+    """
+    try:
+        outcome, reason, metrics = close(scene, progress_slice(progress, 0.0, 0.5 if trial == "lift" else 1.0),
+                                         cancel)
+        if trial == "lift":
+            if outcome in KEPT:
+                outcome, reason, more = lift(scene, progress_slice(progress, 0.5, 1.0), cancel)
+                metrics.update(more)
+            else:
+                reason = f"not lifted: {reason}"
+    except SimulationDivergedError as exc:
+        ev = Evidence(touched=bool(np.isfinite(scene.first_t).any()), squeeze_n=(math.nan, math.nan),
+                      approach_displacement_mm=math.nan, displacement_mm=math.nan, diverged=str(exc))
+        outcome, reason, metrics = verdict(scene, ev, {})
+    if progress is not None:
+        progress(1.0)
+    return outcome, reason, metrics

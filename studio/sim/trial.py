@@ -12,14 +12,11 @@ The names other modules have long imported from here are re-exported below.
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
-
-import numpy as np
 
 from cad.mjcf import DEFAULT_RECIPE
 from studio.design import GripperDesign
-from studio.errors import SimulationDivergedError, SimulationError
+from studio.errors import SimulationError
 from studio.sim import world as pbw
 from studio.sim.layout import DOWN_WXYZ as DOWN_WXYZ  # re-exported: the studio's layout preview reads them
 from studio.sim.layout import FINGER_GAP_MARGIN_M as FINGER_GAP_MARGIN_M
@@ -28,7 +25,6 @@ from studio.sim.layout import TABLE_CLEARANCE_M as TABLE_CLEARANCE_M
 from studio.sim.layout import placed_object as placed_object
 from studio.sim.outcome import CONTACT_FORCE_N as CONTACT_FORCE_N
 from studio.sim.outcome import EJECT_DISPLACEMENT_MM as EJECT_DISPLACEMENT_MM
-from studio.sim.outcome import Evidence
 from studio.sim.phases import close_phase, lift_phase, scene_verdict
 from studio.sim.pick_place import run_pick_place
 from studio.sim.scene import RECORD_PERIOD_S as RECORD_PERIOD_S
@@ -44,7 +40,7 @@ from studio.sim.sequence import ProgressFn as ProgressFn
 from studio.sim.sequence import close_time_limit_s as close_time_limit_s
 from studio.sim.sequence import lift_dropped as lift_dropped
 from studio.sim.sequence import lift_mount_offset_m as lift_mount_offset_m
-from studio.sim.sequence import progress_slice
+from studio.sim.sequence import run_phases
 from studio.sim.sequence import spools_stalled as spools_stalled
 from studio.sim.trajectory import ENGINES as ENGINES
 from studio.sim.trajectory import Trajectory
@@ -157,19 +153,5 @@ def _run_mujoco(design: GripperDesign, obj: Any, trial: str, *, mechanism: str |
 
 def _run_scene(scene: Scene, trial: str, progress: ProgressFn | None, cancel: CancelFn | None) -> Trajectory:
     """Close (and lift) in a built scene; a diverged physics becomes the verdict `diverged`."""
-    try:
-        p_close = progress_slice(progress, 0.0, 0.5 if trial == "lift" else 1.0)
-        outcome, reason, metrics = close_phase(scene, p_close, cancel)
-        if trial == "lift":
-            if outcome in KEPT:
-                outcome, reason, more = lift_phase(scene, progress_slice(progress, 0.5, 1.0), cancel)
-                metrics.update(more)
-            else:
-                reason = f"not lifted: {reason}"
-    except SimulationDivergedError as exc:
-        ev = Evidence(touched=bool(np.isfinite(scene.first_t).any()), squeeze_n=(math.nan, math.nan),
-                      approach_displacement_mm=math.nan, displacement_mm=math.nan, diverged=str(exc))
-        outcome, reason, metrics = scene_verdict(scene, ev, {})
-    if progress is not None:
-        progress(1.0)
+    outcome, reason, metrics = run_phases(scene, trial, close_phase, lift_phase, scene_verdict, progress, cancel)
     return scene.trajectory(trial, outcome, reason, metrics)
