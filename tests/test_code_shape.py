@@ -20,9 +20,9 @@ MAX_FUNCTION_LINES = 90
 #: Files other work is splitting at the moment: module length, function length and imports are not checked.
 ALLOWLIST: frozenset[str] = frozenset()
 
-#: What a function may import: modules that load pybullet, MuJoCo, viser, dask or matplotlib.
+#: What a function may import: modules that load pybullet, MuJoCo, viser, dask, optuna or matplotlib.
 DEFERRED = ("studio.sim", "studio.sim.mujoco_", "studio.server", "studio.session", "studio.detection",
-            "studio.sensing_plot", "distributed", "matplotlib")
+            "studio.sensing_plot", "distributed", "matplotlib", "studio.optimise.search")
 
 
 def _modules() -> list[tuple[str, ast.Module, int]]:

@@ -39,6 +39,7 @@ HEAVY = {
     "manifold3d": ("cad/",),
     "dask": ("studio/engine.py",),
     "distributed": ("studio/engine.py",),
+    "optuna": ("studio/optimise/search.py",),
 }
 
 PURE = ("cad/", "objects/", "studio/mechanism.py", "studio/mechanisms/", "studio/finger.py", "studio/grasp/",

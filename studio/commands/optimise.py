@@ -20,6 +20,7 @@ from studio.optimise import (
     AnnealResult,
     AnnealStep,
     MechanismTuning,
+    OptimiseError,
     PoolAnalysis,
     analyse_pool,
     anneal,
@@ -42,8 +43,29 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--iterations", type=int, default=PAPER_ITERATIONS, metavar="N",
                    help=f"proposals after the seed (default {PAPER_ITERATIONS}, as in the paper)")
     p.add_argument("--seed", type=seed_value, default=0, metavar="S", help="seed of the proposals and the planner")
-    p.add_argument("--per-object", type=int, default=42, metavar="N",
-                   help="grasps planned per object (default 42: 18 x 42 ≈ the paper's 760)")
+    p.add_argument("--per-object", type=int, default=None, metavar="N",
+                   help="grasps planned per object (q: default 42, 18 x 42 ≈ the paper's 760; hold/pareto: "
+                   "grasps lifted per object and seed, default 4)")
+    p.add_argument("--objective", choices=("q", "hold", "pareto"), default="q",
+                   help="q: the paper's Q by simulated annealing (default); hold: the simulated hold rate of "
+                   "lift trials from planned grasps; pareto: hold rate, Q, PLA mass, closing time and aperture "
+                   "together (both by Optuna NSGA-II, with printability and bed fit as constraints)")
+    p.add_argument("--vary", default=None, metavar="FIELD,…",
+                   help="hold/pareto: also vary these fields within their bounds (groups: pulleys, springs, "
+                   "preloads, palm, open_stops, force_limit, or the field names)")
+    p.add_argument("--engine", choices=("mujoco", "pybullet"), default="mujoco",
+                   help="hold/pareto: physics engine of the trials (default mujoco; the chosen design is "
+                   "cross-checked in the other)")
+    p.add_argument("--seeds", type=int, default=1, metavar="N",
+                   help="hold/pareto: planner seeds per object (each plans its own --per-object grasps; default 1)")
+    p.add_argument("--population", type=int, default=10, metavar="N",
+                   help="hold/pareto: NSGA-II population (trials per generation; default 10); "
+                   "generations = ceil(--iterations / N)")
+    p.add_argument("--q-per-object", type=int, default=42, metavar="N",
+                   help="pareto: grasps planned per object for Q (default 42)")
+    p.add_argument("--quick", action="store_true",
+                   help="hold/pareto: a run of a few minutes (3 objects x 1 grasp, 2 generations of 4, Q over 8 "
+                   "grasps per object)")
     p.add_argument("--tune-mechanism", action="store_true",
                    help="also run the §III-B step: search pulley radii and springs so both links touch together")
     p.add_argument("--out", type=output_path, default="optimise-out", metavar="DIR",
@@ -55,6 +77,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _optimise(args: argparse.Namespace) -> int:
+    if args.objective != "q":
+        return _physics(args)
+    if args.vary or args.quick:
+        raise OptimiseError(f"--{'vary' if args.vary else 'quick'} is for --objective hold or pareto; allowed "
+                            "with q: the link lengths only")
+    if args.per_object is None:
+        args.per_object = 42
     design = design_from_args(args)
     out = prepare_output_dir(args.out, "--out folder")
     show = not args.json
@@ -135,3 +164,28 @@ def _human(result: AnnealResult, analysis: PoolAnalysis, tuning: MechanismTuning
         ]
     lines.append("files: " + ", ".join(str(p) for p in paths.values()))
     return "\n".join(lines)
+
+
+def _physics(args: argparse.Namespace) -> int:
+    """--objective hold|pareto: NSGA-II over the physics (studio.optimise.search), resumable in --out."""
+    from studio.optimise.search import QuickRun, SearchSettings, budget_for, format_search, search
+
+    quick = QuickRun()
+    objects = quick.objects if args.quick else args.objects
+    per_object = quick.per_object if args.quick else (4 if args.per_object is None else args.per_object)
+    budget = budget_for(args.objective, objects, per_object, args.seeds, args.engine,
+                        quick.q_per_object if args.quick else args.q_per_object)
+    population = quick.population if args.quick else args.population
+    generations = quick.generations if args.quick else max(1, math.ceil(args.iterations / max(population, 1)))
+    settings = SearchSettings(args.objective, budget, vary=args.vary or (), population=population,
+                              generations=generations, seed=args.seed)
+    design = design_from_args(args)
+    out = prepare_output_dir(args.out, "--out folder")
+    with runner_from_args(args) as runner, progress_bar(f"NSGA-II {args.objective} ({runner.description})",
+                                                        enabled=not args.json) as update:
+        result = search(settings, out, runner, design, progress=lambda d, t: update(d, t))
+    paths = result.save(out, plot=not args.no_plot)
+    data: dict[str, Any] = {**result.to_dict(), "outcomes": result.outcome_rows(),
+                            "files": {k: str(v) for k, v in paths.items()}}
+    emit(args, data, format_search(result) + "\nfiles: " + ", ".join(str(p) for p in paths.values()))
+    return 0
