@@ -38,6 +38,7 @@ from optuna.trial import FrozenTrial, TrialState
 from studio.design import GripperDesign
 from studio.engine import Runner
 from studio.errors import JobCancelledError
+from studio.files import prepare_output_dir
 from studio.optimise.objective import OptimiseError
 from studio.optimise.physics import CONSTRAINTS, Evaluation, PhysicsBudget, evaluate_designs
 from studio.optimise.physopt import OBJECTIVES, SearchResult, cross_check, format_search, front_label
@@ -100,6 +101,7 @@ def _sampler(settings: SearchSettings, number: int) -> optuna.samplers.BaseSampl
 def open_study(settings: SearchSettings, out_dir: Path, base: GripperDesign) -> optuna.Study:
     """Create the run's study, or load it to resume; a run directory made with other settings is refused."""
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    out_dir = prepare_output_dir(out_dir, "--out folder")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         storage = JournalStorage(JournalFileBackend(str(out_dir / JOURNAL)))
@@ -191,7 +193,7 @@ def search(settings: SearchSettings, out_dir: str | Path, runner: Runner, base: 
     """
     t0 = time.perf_counter()
     base = base or GripperDesign()
-    out = Path(out_dir)
+    out = prepare_output_dir(out_dir, "--out folder")
     study = open_study(settings, out, base)
     names = [s.name for s in variable_specs(settings.vary)]
     total = settings.evaluations

@@ -1,0 +1,157 @@
+"""The physics optimisation (--objective hold|pareto): Wilson interval, --vary, determinism across runners,
+resume after an interruption, constraints. Tiny budgets: one object, one grasp, generations of 4."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from pathlib import Path
+
+import pytest
+
+from studio.cli import main
+from studio.design import GripperDesign
+from studio.engine import InProcessRunner, make_runner
+from studio.errors import JobCancelledError
+from studio.optimise import OptimiseError
+from studio.optimise.physics import Evaluation, PhysicsBudget, evaluate_designs
+from studio.optimise.physopt import choose, front_of
+from studio.optimise.search import SearchSettings, budget_for, open_study, search
+from studio.optimise.stats import wilson_interval
+from studio.optimise.variables import VARY_GROUPS, parse_vary
+
+OBJECT = ["tennis_ball"]
+
+
+def _settings(objective: str = "hold", vary: str = "", generations: int = 2) -> SearchSettings:
+    return SearchSettings(objective, budget_for(objective, OBJECT, 1, 1, "mujoco", 2), vary=vary or (),
+                          population=4, generations=generations, seed=3)
+
+
+def _history(out: Path, settings: SearchSettings, runner, base: GripperDesign | None = None, **kw) -> str:
+    result = search(settings, out, runner, base, cross_check_engine=False, **kw)
+    return result.history_csv()
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> str:
+    """The uninterrupted in-process run every other run is compared with."""
+    with InProcessRunner() as runner:
+        return _history(tmp_path_factory.mktemp("ref"), _settings(), runner)
+
+
+def test_wilson_interval_matches_the_formula_and_stays_in_the_unit_interval():
+    lo, hi = wilson_interval(5, 10)
+    assert lo == pytest.approx(0.2366, abs=1e-4) and hi == pytest.approx(0.7634, abs=1e-4)
+    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(0, 10)[1] == pytest.approx(0.2775, abs=1e-4)
+    assert wilson_interval(10, 10)[1] == 1.0 and wilson_interval(0, 0) == (0.0, 1.0)
+    with pytest.raises(ValueError):
+        wilson_interval(3, 2)
+
+
+def test_vary_expands_groups_and_refuses_a_field_it_cannot_vary_in_one_line():
+    assert parse_vary("pulleys,palm_width_mm") == (*VARY_GROUPS["pulleys"], "palm_width_mm")
+    assert parse_vary(["palm", "palm_width_mm"]) == ("palm_width_mm",)
+    for bad, why in (("link_width_mm", "not variable"), ("flux", "unknown"), ("distal_length_mm", "always varied")):
+        with pytest.raises(OptimiseError) as e:
+            parse_vary(f"pulleys,{bad}")
+        msg = str(e.value)
+        assert bad in msg and why in msg and "tendon_force_limit_n" in msg and "\n" not in msg
+
+
+def test_the_cli_refuses_a_bad_vary_field_with_one_line_and_exit_2(tmp_path, capsys):
+    assert main(["optimise", "--objective", "hold", "--vary", "pulleys,bogus_field", "--workers", "0",
+                 "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "bogus_field" in err and "allowed:" in err and "palm_width_mm" in err
+
+
+def test_the_same_seed_gives_the_same_history_on_one_and_two_workers(tmp_path, reference):
+    rows = list(csv.DictReader(io.StringIO(reference)))
+    assert len(rows) == 8 and {r["generation"] for r in rows} == {"0", "1"}
+    assert all(r["trials"] == "1" and r["feasible"] == "1" for r in rows)
+    with make_runner(workers=2) as runner:
+        assert _history(tmp_path / "two", _settings(), runner) == reference
+
+
+def test_an_interrupted_run_resumes_to_the_uninterrupted_history(tmp_path, reference):
+    out = tmp_path / "run"
+    calls = [0]
+
+    def stop_in_the_second_generation() -> bool:
+        calls[0] += 1
+        return calls[0] > 6  # tasks of the first generation done, the second half-evaluated
+
+    with InProcessRunner() as runner:
+        with pytest.raises(JobCancelledError):
+            _history(out, _settings(), runner, cancel=stop_in_the_second_generation)
+        study = open_study(_settings(), out, GripperDesign())
+        states = [t.state.name for t in study.get_trials(deepcopy=False)]
+        assert states.count("COMPLETE") == 4 and states.count("RUNNING") == 4
+        assert _history(out, _settings(), runner) == reference
+
+
+def test_a_run_interrupted_while_asking_resumes_to_the_same_history(tmp_path, reference):
+    from studio.optimise.search import _ask_generation
+
+    out = tmp_path / "run"
+    settings = _settings()
+    study = open_study(settings, out, GripperDesign())
+    _ask_generation(study, settings, 2)  # two of the first generation's four asked, then "killed"
+    with InProcessRunner() as runner:
+        assert _history(out, settings, runner) == reference
+
+
+def test_a_run_directory_with_other_settings_is_refused(tmp_path):
+    open_study(_settings(), tmp_path, GripperDesign())
+    with pytest.raises(OptimiseError, match="other settings"):
+        open_study(SearchSettings("hold", budget_for("hold", OBJECT, 2, 1, "mujoco"), population=4,
+                                  generations=2, seed=3), tmp_path, GripperDesign())
+
+
+def test_an_infeasible_candidate_is_recorded_with_its_reason_and_never_chosen(tmp_path):
+    base = GripperDesign(bed_x_mm=100.0, bed_y_mm=100.0)  # the palm fits only when narrower than ~63 mm
+    with InProcessRunner() as runner:
+        result = search(_settings("pareto", vary="palm"), tmp_path, runner, base, cross_check_engine=False)
+    rows = list(csv.DictReader(io.StringIO(result.history_csv())))
+    bad = [r for r in rows if r["feasible"] == "0"]
+    assert bad, "a palm-width range of 50-140 mm on a 100 mm bed must give infeasible candidates"
+    for r in bad:
+        assert float(r["c_bed_overflow_mm"]) > 0 and "does not fit the bed: palm" in r["reason"]
+        assert r["on_front"] == "0" and r["hold_rate"] == "" and r["trials"] == "0"
+    if result.chosen is not None:
+        assert result.history[result.chosen].feasible
+    assert all(result.history[i].feasible for i in result.front)
+
+
+def test_a_design_the_rules_refuse_is_infeasible_and_loses_to_any_feasible_one():
+    budget = PhysicsBudget.of(OBJECT, per_object=1)
+    with InProcessRunner() as runner:
+        (ev,) = evaluate_designs(GripperDesign(), ["proximal_pulley_radius_mm"], [[12.0]], budget, runner)
+    assert not ev.feasible and ev.constraints["design_rules"] > 0 and "proximal_pulley_radius_mm" in ev.reason
+    good = Evaluation({"x": 1.0}, True, {"design_rules": 0, "printable": 0, "bed_overflow_mm": -1}, "", held=0,
+                      trials=4, quality=0.0, mass_g=200.0, closing_time_s=2.0, aperture_mm=100.0)
+    great_but_unprintable = Evaluation({"x": 2.0}, False, {"design_rules": 0, "printable": 1, "bed_overflow_mm": -1},
+                                       "not a sound solid: palm", held=4, trials=4, quality=9.0, mass_g=1.0,
+                                       closing_time_s=0.1, aperture_mm=200.0)
+    history = [great_but_unprintable, good]
+    objectives = (("hold_rate", "maximize"), ("quality", "maximize"))
+    assert front_of(history, objectives) == (1,) and choose(history, front_of(history, objectives)) == 1
+    assert math.isnan(ev.hold_rate)
+
+
+@pytest.fixture(scope="module")
+def dask_cluster():
+    distributed = pytest.importorskip("distributed")
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                       silence_logs=40)
+    try:
+        yield cluster
+    finally:
+        cluster.close()
+
+
+def test_a_two_worker_dask_cluster_gives_the_local_history(tmp_path, reference, dask_cluster):
+    with make_runner(scheduler=dask_cluster.scheduler_address) as runner:
+        assert _history(tmp_path / "dask", _settings(), runner) == reference
