@@ -14,6 +14,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from studio.design import GripperDesign, design_to_text, write_atomic
 from studio.engine import Runner
 from studio.optimise.paper import PAPER_LENGTHS_MM
@@ -192,9 +194,8 @@ def cross_check(result: SearchResult, runner: Runner) -> dict[str, Evaluation]:
             f"paper/{other.engine}": evaluate_designs(paper, [], [[]], other, runner)[0]}
 
 
-def front_label(result: SearchResult, i: int) -> str:
+def point_label(i: int, ev: Evaluation) -> str:
     """One line per front point, as the browser's dropdown lists them."""
-    ev = result.history[i]
     return (f"#{i}: hold {ev.hold_rate:.0%}, Q {ev.quality:.3g}, {ev.mass_g:.0f} g, "
             f"{ev.closing_time_s:.2f} s, {ev.aperture_mm:.0f} mm")
 
@@ -221,12 +222,29 @@ def format_search(result: SearchResult) -> str:
 
 def front_png(history: Sequence[Evaluation], front: Sequence[int], objective: str) -> bytes:
     """Hold rate against Q (pareto; colour: PLA mass) or against the trial (hold); the front ringed."""
+    buf = io.BytesIO()
+    _front_figure(history, front, objective).savefig(buf, format="png")
+    return buf.getvalue()
+
+
+def front_rgb(history: Sequence[Evaluation], front: Sequence[int], objective: str) -> Any:
+    """The same plot as an (H, W, 3) uint8 array (what the browser panel shows)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig = _front_figure(history, front, objective, size=(5.0, 3.2))
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[:, :, :3].copy()
+
+
+def _front_figure(history: Sequence[Evaluation], front: Sequence[int], objective: str,
+                  size: tuple[float, float] = (7.0, 4.5)) -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(7, 4.5), dpi=100)
+    fig = Figure(figsize=size, dpi=100)
     ax = fig.add_subplot(1, 1, 1)
     ok = [i for i, e in enumerate(history) if e.feasible]
     bad = [i for i, e in enumerate(history) if not e.feasible]
@@ -246,6 +264,4 @@ def front_png(history: Sequence[Evaluation], front: Sequence[int], objective: st
     ax.legend(loc="best", fontsize=8)
     ax.set_title(f"{objective}: {len(history)} evaluations, {len(ok)} feasible", fontsize=10)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    return buf.getvalue()
+    return fig

@@ -41,10 +41,10 @@ from studio.errors import JobCancelledError
 from studio.files import prepare_output_dir
 from studio.optimise.objective import OptimiseError
 from studio.optimise.physics import CONSTRAINTS, Evaluation, PhysicsBudget, evaluate_designs
-from studio.optimise.physopt import OBJECTIVES, SearchResult, cross_check, format_search, front_label
+from studio.optimise.physopt import OBJECTIVES, SearchResult, cross_check, format_search
 
-__all__ = ["JOURNAL", "QuickRun", "SearchResult", "SearchSettings", "budget_for", "format_search", "front_label",
-           "open_study", "search"]
+__all__ = ["JOURNAL", "QuickRun", "SearchResult", "SearchSettings", "budget_for", "format_search", "open_study",
+           "search"]
 from studio.optimise.variables import parse_vary, variable_specs
 
 STUDY_NAME = "physopt"

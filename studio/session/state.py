@@ -16,6 +16,7 @@ from studio.errors import StudioError
 from studio.grasp.pool import GraspPool
 from studio.mechanism import FingerMechanism, MotorModel
 from studio.optimise import AnnealResult
+from studio.optimise.physopt import SearchResult
 from studio.planar import PlanarClosing
 from studio.session.jobs import CancelFn, check_cancel
 from studio.session.replay import Replay, Run
@@ -112,6 +113,7 @@ class SessionState:
         self._comparison: list[dict[str, str]] | None = None
         self._pool: GraspPool | None = None
         self._optimum: AnnealResult | None = None
+        self._physics: SearchResult | None = None
         self._pool_objects: dict[str, HouseholdObject] = {}
         self._layout: BoundedCache[tuple[GripperDesign, str | None, str], Layout] = BoundedCache(16)
 
