@@ -155,3 +155,22 @@ def dask_cluster():
 def test_a_two_worker_dask_cluster_gives_the_local_history(tmp_path, reference, dask_cluster):
     with make_runner(scheduler=dask_cluster.scheduler_address) as runner:
         assert _history(tmp_path / "dask", _settings(), runner) == reference
+
+
+def test_the_cli_writes_the_run_directory_and_cross_checks_the_chosen_design(tmp_path, capsys):
+    import json
+
+    out = tmp_path / "run"
+    assert main(["optimise", "--objective", "hold", "--objects", "tennis_ball", "--per-object", "1",
+                 "--population", "2", "--iterations", "2", "--seed", "1", "--workers", "0", "--out", str(out),
+                 "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    for name in ("history.csv", "pareto.csv", "pareto.png", "best_design.toml", "result.json", "outcomes.csv",
+                 "study.journal"):
+        assert (out / name).stat().st_size > 0, name
+    assert data["settings"]["budget"]["engine"] == "mujoco" and data["num_evaluations"] == 2
+    assert set(data["cross_check"]) == {"chosen/pybullet", "paper/mujoco", "paper/pybullet"}
+    assert {r["design"] for r in data["outcomes"]} == {"chosen/mujoco", "chosen/pybullet", "paper/mujoco",
+                                                       "paper/pybullet"}
+    assert main(["optimise", "--vary", "palm", "--workers", "0", "--out", str(out)]) == 2
+    assert "--vary is for --objective hold or pareto" in capsys.readouterr().err
