@@ -134,6 +134,7 @@ class ObjectTrials:
     quality: float
     plan_s: float
     sim_s: float
+    cpu_s: float = 0.0  # CPU time of the worker process for this task (wall time is inflated on a busy machine)
 
 
 def trial_object(task: ObjectTask) -> ObjectTrials:
@@ -141,6 +142,7 @@ def trial_object(task: ObjectTask) -> ObjectTrials:
     from studio.sim.grasp_start import GraspStart
     from studio.sim.trial import run_trial
 
+    cpu0 = time.process_time()
     design = GripperDesign(**task.fields)
     obj = get_object(task.object_name)
     outcomes: list[str] = []
@@ -166,7 +168,8 @@ def trial_object(task: ObjectTask) -> ObjectTrials:
                 outcomes.append(REFUSED)
         outcomes.extend([NOT_PLANNED] * (task.per_object - len(pool)))
         sim_s += time.perf_counter() - t1
-    return ObjectTrials(task.object_name, tuple(outcomes), float(quality), plan_s, sim_s)
+    return ObjectTrials(task.object_name, tuple(outcomes), float(quality), plan_s, sim_s,
+                        time.process_time() - cpu0)
 
 
 # ---------------------------------------------------------------- one candidate's evaluation
@@ -189,6 +192,7 @@ class Evaluation:
     outcomes: Mapping[str, Mapping[str, int]] = field(default_factory=dict)  # object -> outcome -> count
     plan_s: float = 0.0
     sim_s: float = 0.0
+    cpu_s: float = 0.0
 
     @property
     def hold_rate(self) -> float:
@@ -205,13 +209,13 @@ class Evaluation:
                 "hold_low": lo, "hold_high": hi, "quality": self.quality, "mass_g": self.mass_g,
                 "closing_time_s": self.closing_time_s, "aperture_mm": self.aperture_mm,
                 "outcomes": {k: dict(v) for k, v in self.outcomes.items()}, "plan_s": self.plan_s,
-                "sim_s": self.sim_s}
+                "sim_s": self.sim_s, "cpu_s": self.cpu_s}
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Evaluation:
         keep = ("values", "feasible", "constraints", "reason", "held", "trials", "quality", "mass_g",
-                "closing_time_s", "aperture_mm", "outcomes", "plan_s", "sim_s")
-        return cls(**{k: d[k] for k in keep})
+                "closing_time_s", "aperture_mm", "outcomes", "plan_s", "sim_s", "cpu_s")
+        return cls(**{k: d[k] for k in keep if k in d})
 
 
 #: The constraints of every candidate, in this order (each <= 0 when satisfied).
@@ -281,7 +285,8 @@ def _evaluation(values: dict[str, float], design: GripperDesign | None, error: s
     held = sum(c.get("held", 0) for c in outcomes.values())
     return Evaluation(values, True, cons, "", held=held, trials=sum(len(t.outcomes) for t in trials),
                       quality=sum(t.quality for t in trials), outcomes=outcomes,
-                      plan_s=sum(t.plan_s for t in trials), sim_s=sum(t.sim_s for t in trials), **common)
+                      plan_s=sum(t.plan_s for t in trials), sim_s=sum(t.sim_s for t in trials),
+                      cpu_s=sum(t.cpu_s for t in trials), **common)
 
 
 def outcome_table(evaluations: Mapping[str, Evaluation], objects: Sequence[str]) -> list[dict[str, Any]]:

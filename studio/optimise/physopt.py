@@ -249,10 +249,12 @@ def _front_figure(history: Sequence[Evaluation], front: Sequence[int], objective
     ok = [i for i, e in enumerate(history) if e.feasible]
     bad = [i for i, e in enumerate(history) if not e.feasible]
     x = (lambda i: history[i].quality) if objective == "pareto" else (lambda i: float(i))
-    sc = ax.scatter([x(i) for i in ok], [history[i].hold_rate for i in ok], s=18,
-                    c=[history[i].mass_g for i in ok] if objective == "pareto" else "tab:blue", cmap="viridis")
     if objective == "pareto" and ok:
+        sc = ax.scatter([x(i) for i in ok], [history[i].hold_rate for i in ok], s=18,
+                        c=[history[i].mass_g for i in ok], cmap="viridis")
         fig.colorbar(sc, ax=ax, label="PLA mass [g]")
+    else:
+        ax.scatter([x(i) for i in ok], [history[i].hold_rate for i in ok], s=18, color="tab:blue")
     ax.scatter([x(i) for i in front], [history[i].hold_rate for i in front], s=70, facecolors="none",
                edgecolors="tab:red", label="front")
     if bad:

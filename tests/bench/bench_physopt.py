@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import os
 import pstats
 import statistics
 import tempfile
@@ -106,8 +107,11 @@ def main() -> None:
     plan = statistics.median(e.plan_s for e in evaluations)
     sim = statistics.median(e.sim_s for e in evaluations)
     trials = statistics.median(e.trials for e in evaluations)
+    cpu = statistics.median(e.cpu_s for e in evaluations)
     print(f"\nper evaluation (median over {len(evaluations)}, summed over the objects, as measured in the workers): "
-          f"planning {plan:.1f} s, {trials:.0f} lift trials {sim:.1f} s ({sim / max(trials, 1):.2f} s per trial)")
+          f"wall: planning {plan:.1f} s, {trials:.0f} lift trials {sim:.1f} s ({sim / max(trials, 1):.2f} s per "
+          f"trial); CPU {cpu:.1f} s, so {60 / cpu:.2f} evaluations/min per fully available core")
+    print(f"load average during the run (2 cores): {os.getloadavg()[0]:.1f}")
     print("target: 200 evaluations in <= 15 min on 2 workers, i.e. >= 13.3 evaluations/min")
     if args.profile:
         profile_task(budget.objects, budget.per_object)
