@@ -46,3 +46,24 @@ def test_a_pareto_run_draws_its_front_and_a_front_point_loads_into_the_tab(app, 
     tab.worker.wait_idle()
     assert tab.fields["palm_width_mm"].value == pytest.approx(want.palm_width_mm)
     assert tab.fields["proximal_length_mm"].value == pytest.approx(want.proximal_length_mm)
+
+
+def test_the_session_applies_a_front_point_as_one_undo_step(tmp_path):
+    from studio.design import GripperDesign
+    from studio.errors import StudioError
+    from studio.session import DesignStore, Session
+
+    session = Session(store=DesignStore(tmp_path / "designs"))
+    session.select_object("tennis_ball")
+    with pytest.raises(StudioError, match="physics optimiser first"):
+        session.use_front_point(0)
+    seen: list[int] = []
+    result = session.optimise_physics("hold", per_object=1, population=2, iterations=2, cross_check=False,
+                                      on_generation=lambda history, _g: seen.append(len(history)))
+    assert seen == [2] and len(result.history) == 2 and result.chosen is not None
+    with pytest.raises(StudioError, match="allowed: 0 to 1"):
+        session.use_front_point(5)
+    session.use_front_point(result.chosen)
+    assert session.design == result.design(result.chosen) != GripperDesign()
+    session.undo()
+    assert session.design == GripperDesign()
