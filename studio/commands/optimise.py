@@ -64,8 +64,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--q-per-object", type=int, default=42, metavar="N",
                    help="pareto: grasps planned per object for Q (default 42)")
     p.add_argument("--quick", action="store_true",
-                   help="hold/pareto: a run of a few minutes (3 objects x 1 grasp, 2 generations of 4, Q over 8 "
-                   "grasps per object)")
+                   help="hold/pareto: a run of a few minutes (chips can, mug, PET bottle x 1 grasp, 2 generations "
+                   "of 4, Q over 8 grasps per object)")
     p.add_argument("--tune-mechanism", action="store_true",
                    help="also run the §III-B step: search pulley radii and springs so both links touch together")
     p.add_argument("--out", type=output_path, default="optimise-out", metavar="DIR",

@@ -252,7 +252,7 @@ def budget_for(objective: str, objects: Sequence[str] | str, per_object: int, se
 class QuickRun:
     """`--quick`: a run that finishes in a few minutes on a laptop, to see the whole pipeline."""
 
-    objects: tuple[str, ...] = ("tennis_ball", "mug", "pet_bottle_500ml_empty")
+    objects: tuple[str, ...] = ("chips_can", "mug", "pet_bottle_500ml_empty")
     per_object: int = 1
     population: int = 4
     generations: int = 2
