@@ -23,8 +23,8 @@ import json
 import math
 import time
 import warnings
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -257,4 +257,3 @@ class QuickRun:
     population: int = 4
     generations: int = 2
     q_per_object: int = 8
-    extra: Mapping[str, Any] = field(default_factory=dict)
