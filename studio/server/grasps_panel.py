@@ -19,6 +19,9 @@ class GraspsPanel:
         self.tab = tab
         self.sim = sim  # the Simulate tab: its progress bar, Cancel button, player and replay page
         self.grasps_per_object: Any = gui.add_slider("Grasps per object", min=1, max=100, step=1, initial_value=42)
+        self.lying: Any = gui.add_checkbox("Lay elongated objects down", initial_value=False,
+                                           hint="plan on each object as the top trial places it: a bottle, can "
+                                           "or box with a long axis lies on its side (studio plan --lying)")
         self.plan_button = gui.add_button("Plan grasps on this object", icon=viser.Icon.HAND_GRAB)
         self.plan_button.on_click(lambda _e: tab.start_job("plan", lambda: self._plan(False)))
         self.pool_button = gui.add_button("Plan the library pool", icon=viser.Icon.DATABASE,
@@ -45,7 +48,7 @@ class GraspsPanel:
         n = int(self.grasps_per_object.value)
         pool = self.sim.run_with_progress(
             "planning grasps", lambda progress, cancel: self.tab.session.plan_grasps(
-                n, library=library, progress=progress, cancel=cancel),
+                n, library=library, lying=bool(self.lying.value), progress=progress, cancel=cancel),
             buttons=(self.plan_button, self.pool_button), bar=self.grasp_progress, text=self.grasp_info)
         if len(pool) == 0:
             self.grasp_info.content = "No feasible grasp: the object does not fit this gripper's aperture."

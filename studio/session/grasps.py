@@ -12,12 +12,13 @@ from studio.session.jobs import CancelFn, FractionFn, check_cancel
 from studio.session.scene import ScenePart
 from studio.session.state import design_of
 from studio.session.views import GraspView
+from studio.sim.layout import placed_object
 
 
 class GraspsPart(ScenePart):
     """Grasps planned with the object-slicing planner on the current object or the library."""
 
-    def plan_grasps(self, num_grasps: int = 42, *, library: bool = False, seed: int = 0,
+    def plan_grasps(self, num_grasps: int = 42, *, library: bool = False, seed: int = 0, lying: bool = False,
                     progress: FractionFn | None = None, cancel: CancelFn | None = None) -> GraspPool:
         """Plan grasps with the object-slicing planner and score them (volume, epsilon, Q).
 
@@ -25,12 +26,16 @@ class GraspsPart(ScenePart):
             num_grasps: grasps per object (the paper: 760 over 18 objects, about 42 each).
             library: plan over every library object (the paper's pool) instead of the current one.
             seed: the planner's seed.
+            lying: plan on each object as the top trial places it (an elongated one laid on its
+                side, e.g. the lying PET bottle; `studio.sim.layout.placed_object`), as `studio plan --lying`.
             progress: called with the fraction done; cancel: polled between objects.
 
         Returns:
             The GraspPool (studio.grasp.pool), also kept as `pool` for browsing.
         """
         objs = list_objects() if library else [self._require_object("plan grasps")]
+        if lying:
+            objs = [placed_object(o) for o in objs]
 
         def after_object(done: int, total: int) -> None:
             if progress is not None:
