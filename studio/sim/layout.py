@@ -194,17 +194,23 @@ class StartLayout:
 
 
 def start_layout(design: GripperDesign, obj: Any | None, *, object_xy_m: Sequence[float] = (0.0, 0.0),
-                 rng: np.random.Generator | None = None, approach: str = "top") -> StartLayout:
+                 rng: np.random.Generator | None = None, approach: str = "top",
+                 palm_gap_m: float | None = None) -> StartLayout:
     """The start of a trial; `rng` draws the placement jitter (None: no jitter).
 
     approach "top": the gripper points down over the object (laid on its side if elongated), the
     palm as low as the open fingers allow. approach "side": the object stands as the library gives
     it, the gripper lies horizontal with its fingers along world +x and its joint axes vertical,
     the palm face PALM_CLEARANCE_M short of the object at half its height (a power grasp from the
-    side; the simulation raises the palm if its own frame would touch the table).
+    side; the simulation raises the palm if its own frame would touch the table). `palm_gap_m`
+    (side only): the palm face this far short of the object's near side instead, whether or not
+    the fingers can straddle it (None: the rule above; `start_overlaps` tells a start that cannot be).
     """
     if approach not in APPROACHES:
         raise SimulationError(f"approach {approach!r} is unknown; choose one of: {', '.join(APPROACHES)}")
+    if palm_gap_m is not None and (approach != "side" or not (math.isfinite(palm_gap_m) and palm_gap_m >= 0)):
+        raise SimulationError(f"palm_gap_m={palm_gap_m!r} is not allowed; give a distance >= 0 m with the side "
+                              f"approach (approach={approach!r})")
     finger_m = (design.knuckle_length_mm + design.proximal_length_mm + design.distal_length_mm) * 1e-3
     x0, y0 = float(object_xy_m[0]), float(object_xy_m[1])
     orientation = SIDE_WXYZ if approach == "side" else DOWN_WXYZ
@@ -241,5 +247,50 @@ def start_layout(design: GripperDesign, obj: Any | None, *, object_xy_m: Sequenc
     # side: the palm face short of the object's near side (or, if it cannot straddle it, the
     # fingertips short of it)
     near_x = x0 - 0.5 * width_x
-    palm_x = near_x - PALM_CLEARANCE_M - (0.0 if fits else finger_m)
+    palm_x = near_x - (PALM_CLEARANCE_M + (0.0 if fits else finger_m) if palm_gap_m is None else float(palm_gap_m))
     return StartLayout(om, placed, obj_pos, obj_wxyz, np.array([palm_x, y0, 0.5 * top]), orientation)
+
+
+def _convex_overlap(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
+    """Whether two convex polygons (k, 2) overlap by more than `tol` (separating-axis test)."""
+    for poly in (a, b):
+        edges = np.roll(poly, -1, axis=0) - poly
+        for nx, ny in np.stack([-edges[:, 1], edges[:, 0]], axis=1):
+            n = np.array([nx, ny]) / max(math.hypot(nx, ny), 1e-12)
+            pa, pb = a @ n, b @ n
+            if pa.max() <= pb.min() + tol or pb.max() <= pa.min() + tol:
+                return False
+    return True
+
+
+def start_overlaps(design: GripperDesign, layout: StartLayout, tol_m: float = 1e-4) -> str | None:
+    """For a side start: which part of the open gripper the object's footprint overlaps ("palm",
+    "finger_0_proximal", ...), or None if it starts clear. The gripper's plane is world xy (its x
+    along world y, its fingers along world +x); heights are not compared (the palm is at half the
+    object's height)."""
+    if layout.object_model is None:
+        return None
+    w, _, _, z = layout.object_wxyz
+    yaw = 2.0 * math.atan2(z, w)
+    rot = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
+    model = ClosingModel.from_design(design)
+    rects = link_rectangles(model, np.broadcast_to(model.path_q_rad[0], (2, 2)))  # (2, 2, 4, (x, depth)) mm
+    h = model.half_thickness_mm
+    parts = {"palm": np.array([[-0.5, -1e3], [0.5, -1e3], [0.5, 0.0], [-0.5, 0.0]]) * (design.palm_width_mm, 1.0)}
+    for i, sx in enumerate((1.0, -1.0)):
+        bx = sx * abs(model.base_x_mm)
+        parts[f"finger_{i}_knuckle"] = np.array([[bx - h, 0.0], [bx + h, 0.0], [bx + h, model.knuckle_mm],
+                                                 [bx - h, model.knuckle_mm]])
+        for k, link in enumerate(("proximal", "distal")):
+            parts[f"finger_{i}_{link}"] = rects[i, k]
+    for piece in layout.object_model.pieces_m:
+        xy = piece[:, :2] @ rot.T + layout.object_position_m[:2]
+        pts = np.stack([xy[:, 1] - layout.palm_position_m[1], xy[:, 0] - layout.palm_position_m[0]], axis=1) * 1e3
+        try:
+            hull = pts[ConvexHull(pts).vertices]
+        except QhullError:
+            continue
+        for name, poly in parts.items():
+            if _convex_overlap(hull, poly, tol_m * 1e3):
+                return name
+    return None

@@ -51,6 +51,7 @@ class MjScene:
         mechanism: tendon network (default: the design's).
         seed: seeds the placement jitter (the same draws as pybullet's scene) and the sensor noise.
         approach: "top" or "side" (see `studio.sim.layout.start_layout`).
+        palm_gap_m: side approach: the palm face this far short of the object (None: the preset).
         recipe: integrator, step and solver (`cad.mjcf.Recipe`); `time_step_s` overrides its step.
         gripper_pose: (position_m, wxyz) of the palm frame (a planned grasp); default from `start_layout`.
     """
@@ -58,7 +59,8 @@ class MjScene:
     def __init__(self, design: GripperDesign, obj: Any | None, *, mechanism: str | None = None, seed: int = 0,
                  approach: str = "top", recipe: Recipe = DEFAULT_RECIPE, time_step_s: float | None = None,
                  object_xy_m: Sequence[float] = (0.0, 0.0), jitter: bool = True,
-                 gripper_pose: tuple[Sequence[float] | np.ndarray, Sequence[float]] | None = None) -> None:
+                 gripper_pose: tuple[Sequence[float] | np.ndarray, Sequence[float]] | None = None,
+                 palm_gap_m: float | None = None) -> None:
         self.design = design
         self.mechanism = mechanism or design.mechanism
         if self.mechanism not in MECHANISMS:
@@ -71,7 +73,7 @@ class MjScene:
         self.rng = np.random.default_rng(self.seed)
         self.approach = approach
         layout = start_layout(design, obj, object_xy_m=object_xy_m, rng=self.rng if jitter else None,
-                              approach=approach)
+                              approach=approach, palm_gap_m=palm_gap_m)
         self.layout = layout
         self.object_model = layout.object_model
         files = gripper_files(design, self.mechanism, recipe)

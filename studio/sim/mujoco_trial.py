@@ -122,7 +122,7 @@ def lift_in_mujoco(scene: MjScene, progress: ProgressFn | None = None,
 def run_mujoco_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanism: str | None = None,
                      seed: int = 0, progress: ProgressFn | None = None, cancel: CancelFn | None = None,
                      approach: str = "top", recipe: Recipe = DEFAULT_RECIPE,
-                     time_step_s: float | None = None) -> Trajectory:
+                     time_step_s: float | None = None, palm_gap_m: float | None = None) -> Trajectory:
     """One close or lift trial in MuJoCo; the same arguments, Trajectory and outcomes as `run_trial`.
 
     Raises:
@@ -134,7 +134,7 @@ def run_mujoco_trial(design: GripperDesign, obj: Any, trial: str = "close", *, m
         raise SimulationError(f"trial {trial!r} is not available in MuJoCo; choose one of: {', '.join(TRIALS)} "
                               "(pick_place needs the pybullet arm)")
     scene = MjScene(design, obj, mechanism=mechanism, seed=seed, approach=approach, recipe=recipe,
-                    time_step_s=time_step_s)
+                    time_step_s=time_step_s, palm_gap_m=palm_gap_m)
     return run_in_scene(scene, trial, progress, cancel)
 
 

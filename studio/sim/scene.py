@@ -68,6 +68,7 @@ class Scene:
         object_xy_m: where the object's footprint centre goes on the table.
         jitter: whether to jitter the object's placement.
         approach: "top" or "side" (see `studio.sim.layout.start_layout`).
+        palm_gap_m: side approach: the palm face this far short of the object (None: the preset).
         time_step_s: physics step (the recipe: 1 ms).
         solver_iterations: constraint-solver iterations (the recipe: 50).
     """
@@ -75,7 +76,8 @@ class Scene:
     def __init__(self, design: GripperDesign, obj: Any | None, *, mechanism: str | None = None, seed: int = 0,
                  gripper_pose: tuple[pbw.Vec, Sequence[float]] | None = None,
                  object_xy_m: Sequence[float] = (0.0, 0.0), jitter: bool = True, approach: str = "top",
-                 time_step_s: float = pbw.TIME_STEP_S, solver_iterations: int = pbw.SOLVER_ITERATIONS) -> None:
+                 time_step_s: float = pbw.TIME_STEP_S, solver_iterations: int = pbw.SOLVER_ITERATIONS,
+                 palm_gap_m: float | None = None) -> None:
         self.design = design
         self.mechanism = mechanism or design.mechanism
         if self.mechanism not in MECHANISMS:
@@ -92,7 +94,7 @@ class Scene:
         self.object_model: ObjectModel | None = None
         self.object_id = -1
         layout = start_layout(design, obj, object_xy_m=object_xy_m, rng=self.rng if jitter else None,
-                              approach=approach)
+                              approach=approach, palm_gap_m=palm_gap_m)
         self.approach = approach
         self.layout = layout
         self.object_xy = (float(object_xy_m[0]), float(object_xy_m[1]))

@@ -52,7 +52,8 @@ TRIALS = ("close", "lift", "pick_place")
 def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanism: str | None = None,
               seed: int = 0, progress: ProgressFn | None = None, cancel: CancelFn | None = None,
               approach: str = "top", solver_iterations: int | None = None, time_step_s: float | None = None,
-              verify: bool = False, start: Any | None = None, engine: str = "pybullet") -> Trajectory:
+              verify: bool = False, start: Any | None = None, engine: str = "pybullet",
+              palm_gap_m: float | None = None) -> Trajectory:
     """Simulate one trial of a design on an object and return its recorded Trajectory.
 
     Args:
@@ -75,6 +76,8 @@ def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanis
             the result is `marginal` with both verdicts (`studio.sim.verify`).
         start: a `studio.sim.grasp_start.GraspStart` (a planned grasp of a pool): the gripper starts
             at that pose on the object as planned, instead of the `approach` preset.
+        palm_gap_m: side approach only: the palm face this far short of the object's near side
+            (None: the preset's 5 mm, or the fingertips short of an object too wide to straddle).
 
     The outcome is decided by `studio.sim.outcome.classify`; a physics that diverges during
     close or lift gives the outcome `diverged` (with the engine's reason) rather than an error.
@@ -92,7 +95,7 @@ def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanis
     if engine == "mujoco":
         return _run_mujoco(design, obj, trial, mechanism=mechanism, seed=seed, progress=progress, cancel=cancel,
                            approach=approach, time_step_s=time_step_s, solver_iterations=solver_iterations,
-                           verify=verify, start=start)
+                           verify=verify, start=start, palm_gap_m=palm_gap_m)
     its = pbw.SOLVER_ITERATIONS if solver_iterations is None else int(solver_iterations)
     if its < 1:
         raise SimulationError(f"solver_iterations={its} must be at least 1")
@@ -112,7 +115,7 @@ def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanis
                                 solver_iterations=iterations)
         else:
             scene = Scene(design, obj, mechanism=mechanism, seed=seed, approach=approach, solver_iterations=iterations,
-                          time_step_s=step_s)
+                          time_step_s=step_s, palm_gap_m=palm_gap_m)
         try:
             traj = _run_scene(scene, trial, progress, cancel)
             return traj if start is None else start.annotate(traj)
@@ -126,7 +129,8 @@ def run_trial(design: GripperDesign, obj: Any, trial: str = "close", *, mechanis
 
 def _run_mujoco(design: GripperDesign, obj: Any, trial: str, *, mechanism: str | None, seed: int,
                 progress: ProgressFn | None, cancel: CancelFn | None, approach: str, time_step_s: float | None,
-                solver_iterations: int | None, verify: bool, start: Any | None) -> Trajectory:
+                solver_iterations: int | None, verify: bool, start: Any | None,
+                palm_gap_m: float | None = None) -> Trajectory:
     """`run_trial` in MuJoCo (`studio.sim.mujoco_trial`), with `verify` on its own step and iterations."""
     from studio.sim.mujoco_planned import run_planned_trial
     from studio.sim.mujoco_trial import run_mujoco_trial
@@ -142,7 +146,7 @@ def _run_mujoco(design: GripperDesign, obj: Any, trial: str, *, mechanism: str |
             return run_planned_trial(design, start, trial, mechanism=mechanism, seed=seed, progress=progress,
                                      cancel=cancel, recipe=recipe, time_step_s=step_s)
         return run_mujoco_trial(design, obj, trial, mechanism=mechanism, seed=seed, progress=progress, cancel=cancel,
-                                approach=approach, recipe=recipe, time_step_s=step_s)
+                                approach=approach, recipe=recipe, time_step_s=step_s, palm_gap_m=palm_gap_m)
 
     dt = base.timestep_s if time_step_s is None else float(time_step_s)
     if verify:
