@@ -39,6 +39,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="worker processes that build the printed parts, so that several tabs' rebuilds use "
                    "every core (default: the cores, at most 2, or 0 on one core; 0: each tab builds on its "
                    "own thread)")
+    p.add_argument("--study", metavar="DIR", default=None,
+                   help="a finished `studio study fig13 --out DIR` folder the Study tab loads at start")
     p.set_defaults(handler=_serve)
 
 
@@ -103,7 +105,8 @@ def _serve(args: argparse.Namespace) -> int:
 
     app = StudioApp(host=args.host, port=args.port, designs_dir=args.designs_dir, design=design,
                     lighting=args.lighting, token=not args.no_token, allowed_hosts=tuple(args.allow_host),
-                    cad_processes=default_cad_processes() if args.cad_processes is None else args.cad_processes)
+                    cad_processes=default_cad_processes() if args.cad_processes is None else args.cad_processes,
+                    study_dir=args.study)
     print(f"Gripper Studio: {app.url}  (designs in {app.store.directory}; Ctrl+C to stop)", flush=True)
     try:
         while True:

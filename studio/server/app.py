@@ -43,13 +43,14 @@ class StudioApp:
             lights without shadows and a sky/ground hemisphere light, no environment map), for
             browsers without a GPU: in software WebGL (SwiftShader, 1280 x 800) the environment map
             costs one ~7 s freeze at page load and shadows raise a frame from ~0.2 s to ~0.6 s.
+        study_dir: a finished `studio study fig13` folder the Study tab of every tab loads at start.
     """
 
     def __init__(self, *, host: str = "127.0.0.1", port: int = 8080, designs_dir: str | Path | None = None,
                  design: GripperDesign | None = None, settle_s: float = SETTLE_S,
                  verbose: bool = False, lighting: str = "full", token: str | bool = True,
                  allowed_hosts: tuple[str, ...] = (), parallel_jobs: int | None = None,
-                 stuck_s: float = STUCK_S, cad_processes: int = 0) -> None:
+                 stuck_s: float = STUCK_S, cad_processes: int = 0, study_dir: str | Path | None = None) -> None:
         if lighting not in LIGHTING:
             raise ValueError(f"lighting = {lighting!r}: allowed are {', '.join(LIGHTING)}")
         self.access = AccessPolicy.for_bind(host, token, allowed_hosts)
@@ -57,6 +58,7 @@ class StudioApp:
         self.cad_pool = CadPool(cad_processes) if cad_processes else None
         self.config = TabConfig(cad_pool=self.cad_pool, store=self.store, settle_s=settle_s, initial_design=design,
                                 claim_slot=self._claim_slot, stuck_s=stuck_s,
+                                study_dir=None if study_dir is None else Path(study_dir),
                                 gate=FairGate(parallel_jobs or min(2, os.cpu_count() or 1)))
         try:
             self.server = start_viser(self.access, host=host, port=port, label="Gripper Studio", verbose=verbose)

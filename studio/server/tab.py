@@ -31,6 +31,7 @@ from studio.server.outbox import Outbox
 from studio.server.panels import build_design_panels, sync_panels
 from studio.server.scene import StudioView
 from studio.server.simulate_panel import SimulatePanel
+from studio.server.study_panel import StudyPanel
 from studio.server.tab_config import (
     INTERACTIVE_JOBS,
     MAX_DESIGN_FILE_BYTES,
@@ -118,6 +119,8 @@ class StudioTab:
             self.grasps = GraspsPanel(self, gui, self.sim)
         with tabs.add_tab("Optimise", viser.Icon.CHART_LINE):
             self.optimise = OptimisePanel(self, gui, self.sim)
+        with tabs.add_tab("Study", viser.Icon.CHART_DOTS):
+            self.study = StudyPanel(self, gui, self.sim)
         with tabs.add_tab("Files", viser.Icon.DOWNLOAD):
             self.files = FilesPanel(self, gui, self.sim)
         with tabs.add_tab("Help", viser.Icon.HELP):

@@ -6,6 +6,7 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
+from pathlib import Path
 from typing import Literal, Protocol
 
 import viser
@@ -56,6 +57,8 @@ class TabConfig:
     stuck_s: float = STUCK_S
     #: worker processes that build the tabs' parts (None: each tab builds on its own thread)
     cad_pool: CadPool | None = None
+    #: a finished Fig. 13 study folder the Study tab loads at start (None: the tab's folder field decides)
+    study_dir: Path | None = None
 
     def start_design(self) -> tuple[GripperDesign, str | None]:
         """The design a new tab starts from, and a notice when the autosave could not be read."""

@@ -34,6 +34,7 @@ from studio.session.store import DESIGNS_DIR_ENV as DESIGNS_DIR_ENV
 from studio.session.store import MAX_AUTOSAVE_SLOTS as MAX_AUTOSAVE_SLOTS
 from studio.session.store import DesignStore as DesignStore
 from studio.session.store import default_designs_dir as default_designs_dir
+from studio.session.study import StudyPart
 from studio.session.views import GraspView as GraspView
 from studio.session.views import format_comparison as format_comparison
 from studio.session.views import format_grasp as format_grasp
@@ -45,7 +46,7 @@ from studio.sim.trajectory import ENGINES as ENGINES
 from studio.sim.trial import TRIALS as TRIALS
 
 
-class Session(OptimisationPart, SimulationPart, GraspsPart, ArtefactsPart):
+class Session(StudyPart, OptimisationPart, SimulationPart, GraspsPart, ArtefactsPart):
     """One studio tab's state and every action the tab can take, without a browser.
 
     Its arguments are SessionState's (design, store, autosave, slot, cad_pool); each part's methods

@@ -21,6 +21,7 @@ from studio.session.jobs import CancelFn, check_cancel
 from studio.session.replay import Replay, Run
 from studio.session.store import DesignStore
 from studio.session.views import Printability
+from studio.study.run import StudyResult
 
 #: The object a new tab starts with: the paper's hard case, an empty PET bottle.
 DEFAULT_OBJECT = "pet_bottle_500ml_empty"
@@ -112,6 +113,7 @@ class SessionState:
         self._comparison: list[dict[str, str]] | None = None
         self._pool: GraspPool | None = None
         self._optimum: AnnealResult | None = None
+        self._study: StudyResult | None = None
         self._pool_objects: dict[str, HouseholdObject] = {}
         self._layout: BoundedCache[tuple[GripperDesign, str | None, str], Layout] = BoundedCache(16)
 
