@@ -13,9 +13,13 @@ import viser
 
 from studio.session.study import DIFFERENCE, StudyMap
 
-#: Where the tiles lie in the 3-D view (m): flat on the table, beside the gripper's start.
-BOARD_ORIGIN_M = np.array([0.18, -0.12, 0.001])
-TILE_W_M, TILE_H_M = 0.016, 0.012  # along the diameters (x) and the gaps (y)
+#: The board stands upright left of the gripper's start, facing the studio's initial camera (which looks
+#: from (0.17, -0.27) m toward the origin): its rows run along BOARD_U, its columns up world z.
+BOARD_YAW_RAD = math.atan2(0.17, 0.27)
+BOARD_U = np.array([math.cos(BOARD_YAW_RAD), math.sin(BOARD_YAW_RAD), 0.0])
+BOARD_WXYZ = (math.cos(BOARD_YAW_RAD / 2), 0.0, 0.0, math.sin(BOARD_YAW_RAD / 2))
+BOARD_ORIGIN_M = -0.27 * BOARD_U + np.array([0.0, 0.0, 0.02])
+TILE_W_M, TILE_H_M = 0.024, 0.010  # along the diameters (world x) and the gaps (world z)
 NO_DATA_RGB = (200, 200, 200)
 
 CellClick = Callable[[float, float], None]
@@ -76,17 +80,20 @@ class StudyTiles:
         signed = m.network == DIFFERENCE
         for j, g in enumerate(m.gaps_mm):
             for i, d in enumerate(m.diameters_mm):
-                pos = BOARD_ORIGIN_M + (i * TILE_W_M, j * TILE_H_M, 0.0)
+                pos = BOARD_ORIGIN_M + i * TILE_W_M * BOARD_U + (0.0, 0.0, j * TILE_H_M)
                 h = self.scene.add_box(f"/study/tile_{i}_{j}", color=cell_rgb(float(m.value[j, i]), signed),
-                                       dimensions=(TILE_W_M * 0.92, TILE_H_M * 0.9, 0.002), position=tuple(pos))
+                                       dimensions=(TILE_W_M * 0.92, 0.002, TILE_H_M * 0.88), wxyz=BOARD_WXYZ,
+                                       position=tuple(pos))
                 h.on_click(self._click(on_click, d, g))
                 self.handles.append(h)
                 self.cells.append((d, g))
         for i, d in enumerate(m.diameters_mm):
             self.handles.append(self.scene.add_label(
-                f"/study/d_{i}", f"Ø{d:g}", position=tuple(BOARD_ORIGIN_M + (i * TILE_W_M, -TILE_H_M, 0.0))))
+                f"/study/d_{i}", f"Ø{d:g}",
+                position=tuple(BOARD_ORIGIN_M + i * TILE_W_M * BOARD_U + (0.0, 0.0, -1.5 * TILE_H_M))))
         self.handles.append(self.scene.add_label(
-            "/study/gap_axis", "palm gap ↑", position=tuple(BOARD_ORIGIN_M + (-1.5 * TILE_W_M, 0.0, 0.0))))
+            "/study/gap_axis", "palm gap ↑ (click a tile to replay)",
+            position=tuple(BOARD_ORIGIN_M + (0.0, 0.0, (len(m.gaps_mm) + 1) * TILE_H_M))))
 
     @staticmethod
     def _click(on_click: CellClick, d: float, g: float) -> Callable[[Any], None]:

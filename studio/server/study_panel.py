@@ -16,6 +16,11 @@ from studio.sim.outcome import OUTCOME_CLASSES
 DEFAULT_FOLDER = "study-fig13"
 
 
+def panel_markdown(text: str) -> str:
+    """A report's Markdown for the narrow panel: its headings as bold lines."""
+    return "\n".join(f"**{line.lstrip('#').strip()}**" if line.startswith("#") else line for line in text.splitlines())
+
+
 class StudyPanel:
     """The Study tab's controls; loading, running and replaying are Session calls on the tab's worker."""
 
@@ -68,7 +73,7 @@ class StudyPanel:
         self.mass.value = ALL_MASSES
         for h in (self.network, self.metric, self.mass):
             h.disabled = False
-        self.info.content = study.conclusion
+        self.info.content = panel_markdown(study.conclusion)
         self.show_map()
         self.tab.notify("Study loaded", f"{len(study.trials)} trials from {study.out_dir}", color="green")
 
