@@ -17,7 +17,7 @@ FILES = ("config.json", "trials.jsonl", "trials.csv", "summary.csv", "summary.js
          "map_movable_pulley.png", "map_sequential.png", "map_difference.png")
 
 
-class Stop(Exception):
+class StopError(Exception):
     pass
 
 
@@ -72,9 +72,9 @@ def test_an_interrupted_study_resumes_running_only_the_missing_trials(whole, tmp
     def stop_after_two(done, total):
         calls.append(done)
         if len(calls) == 2:
-            raise Stop
+            raise StopError
 
-    with pytest.raises(Stop):
+    with pytest.raises(StopError):
         run_study(TINY, tmp_path, workers=0, progress=stop_after_two)
     assert len(_lines(tmp_path)) == 2
     resumed = run_study(TINY, tmp_path, workers=0)

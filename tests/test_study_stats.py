@@ -37,7 +37,8 @@ def test_equal_torque_sequential_matches_the_movable_pulley_at_the_design_force(
     assert mech == "sequential" and equal_torque_factor(design) != 1.0
     mp = FingerMechanism.from_design(design, "movable_pulley").joint_torques_nmm(
         MotorModel.from_design(design).max_force_n)
-    seq = FingerMechanism.from_design(scaled, "sequential").joint_torques_nmm(MotorModel.from_design(scaled).max_force_n)
+    seq = FingerMechanism.from_design(scaled, "sequential").joint_torques_nmm(
+        MotorModel.from_design(scaled).max_force_n)
     np.testing.assert_allclose(seq, mp, rtol=1e-9)
     # same force: sequential's torques are not the movable pulley's
     same, _ = network_design(design, "sequential")

@@ -247,7 +247,10 @@ def start_layout(design: GripperDesign, obj: Any | None, *, object_xy_m: Sequenc
     # side: the palm face short of the object's near side (or, if it cannot straddle it, the
     # fingertips short of it)
     near_x = x0 - 0.5 * width_x
-    palm_x = near_x - (PALM_CLEARANCE_M + (0.0 if fits else finger_m) if palm_gap_m is None else float(palm_gap_m))
+    if palm_gap_m is None:
+        palm_x = near_x - PALM_CLEARANCE_M - (0.0 if fits else finger_m)
+    else:
+        palm_x = near_x - float(palm_gap_m)
     return StartLayout(om, placed, obj_pos, obj_wxyz, np.array([palm_x, y0, 0.5 * top]), orientation)
 
 

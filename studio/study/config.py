@@ -59,7 +59,8 @@ def thin_cylinder(diameter_mm: float) -> HouseholdObject:
     r, h, t = diameter_mm / 2, CYLINDER_HEIGHT_MM, CYLINDER_WALL_MM
     shell_mm3 = math.pi * (r * r - (r - t) ** 2) * h + 2 * math.pi * (r - t) ** 2 * t
     return HouseholdObject(
-        name=cylinder_name(diameter_mm), description=f"Thin-walled cylinder Ø{diameter_mm:g} x {h:g} mm, {t:g} mm wall.",
+        name=cylinder_name(diameter_mm),
+        description=f"Thin-walled cylinder Ø{diameter_mm:g} x {h:g} mm, {t:g} mm wall.",
         source="study test shape: a closed PET shell", mass_g=shell_mm3 * CYLINDER_DENSITY_G_MM3,
         friction_ratio=CYLINDER_FRICTION_RATIO, tags=("cylindrical", "thin_wall", "light"), mesh=c.mesh,
         wall_mm=t, long_axis=(0.0, 0.0, 1.0), piece_points=c.pieces)

@@ -39,13 +39,16 @@ def _panel(fig: Any, ax: Any, ds: list[float], gs: list[float], grid: np.ndarray
     ax.set_xlabel("cylinder diameter [mm]")
     ax.set_ylabel("palm gap [mm]")
     ax.set_title(title, fontsize=9)
-    ax.set_facecolor("#dddddd")  # grey: no simulated trial (every start overlapped)
+    for (i, j), v in np.ndenumerate(grid):  # the number in each cell; "-": no simulated trial (no_start)
+        ax.text(j, i, "-" if math.isnan(v) else f"{v:.2f}", ha="center", va="center", fontsize=7,
+                color="black" if math.isnan(v) else "white" if (v - vmin) / (1.0 - vmin) < 0.5 else "black")
+    ax.set_facecolor("white")
     fig.colorbar(im, ax=ax, fraction=0.046)
 
 
 def _png(fig: Any) -> bytes:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=110)
     return buf.getvalue()
 
 
@@ -61,7 +64,7 @@ def write_maps(map_rows: Sequence[Row], networks: Sequence[str], out_dir: Path) 
         return {}
     out: dict[str, Path] = {}
     for net in networks:
-        fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.6))
+        fig, axes = plt.subplots(1, 2, figsize=(10.0, 3.8), layout="constrained")
         for ax, cls in zip(axes, ("ejected", "held"), strict=True):
             ds, gs, grid = _grid(map_rows, net, cls)
             _panel(fig, ax, ds, gs, grid, f"{net}: {cls} rate", "magma" if cls == "ejected" else "viridis", 0.0)
@@ -70,7 +73,7 @@ def write_maps(map_rows: Sequence[Row], networks: Sequence[str], out_dir: Path) 
     if "sequential" in networks and "movable_pulley" in networks:
         ds, gs, seq = _grid(map_rows, "sequential", "ejected")
         _, _, mp = _grid(map_rows, "movable_pulley", "ejected")
-        fig, ax = plt.subplots(figsize=(4.8, 3.6))
+        fig, ax = plt.subplots(figsize=(5.2, 3.8), layout="constrained")
         _panel(fig, ax, ds, gs, seq - mp, "ejected rate: sequential minus movable_pulley", "coolwarm", -1.0)
         out["map_difference"] = write_atomic(out_dir / "map_difference.png", _png(fig))
         plt.close(fig)

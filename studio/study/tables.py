@@ -60,8 +60,11 @@ def map_rows(rows: Sequence[Row]) -> list[Row]:
     """Per network x cylinder diameter x gap, pooled over masses and seeds (mass 'all'), then per mass."""
     cyl = [r for r in rows if str(r["object"]).startswith(CYLINDER_PREFIX)]
     out = []
-    for mass_key in (lambda r: ALL, lambda r: r["mass_g"]):
-        groups = _group(cyl, lambda r, mk=mass_key: (r["network"], r["diameter_mm"], r["gap_mm"], mk(r)))
+    for pooled in (True, False):
+        def key(r: Row, p: bool = pooled) -> tuple[Any, ...]:
+            return r["network"], r["diameter_mm"], r["gap_mm"], ALL if p else r["mass_g"]
+
+        groups = _group(cyl, key)
         for (net, d, gap, mass), cell in groups.items():
             c = outcome_counts(cell)
             out.append({"network": net, "diameter_mm": d, "gap_mm": gap, "mass_g": mass, "n": c["n"],
@@ -117,7 +120,8 @@ def conclusion_text(rows: Sequence[Row], networks: Sequence[str], masses: Sequen
             lines += [f"## {a} vs {b}", ""]
             lines += [_versus(rows, a, b, cls, m) for m in masses for cls in ("ejected", "held")]
             lines.append("")
-    lines += ["## Every network", "", "| network | mass [g] | n | proximal first | held | ejected | caged | pulled_in |",
+    lines += ["## Every network", "",
+              "| network | mass [g] | n | proximal first | held | ejected | caged | pulled_in |",
               "|---|---:|---:|---:|---|---|---|---|"]
     for net in networks:
         for m in masses:
