@@ -10,6 +10,8 @@ from objects.library import get_object
 from studio.design import GripperDesign
 from studio.errors import SimulationError
 from studio.sim.layout import PALM_CLEARANCE_M, start_layout, start_overlaps
+from studio.sim.mujoco_scene import MjScene
+from studio.sim.scene import Scene
 from studio.study.config import thin_cylinder
 
 
@@ -44,3 +46,17 @@ def test_overlap_at_the_start_is_told():
     assert start_overlaps(design, start_layout(design, narrow, approach="side", palm_gap_m=0.005)) is None
     touching = start_layout(design, narrow, approach="side", palm_gap_m=0.0)
     assert start_overlaps(design, touching) is None
+
+
+@pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
+def test_palm_gap_reaches_both_engines_scenes(engine):
+    design, obj = GripperDesign(), thin_cylinder(50.0)
+    xs = []
+    for gap in (0.01, 0.04):
+        if engine == "mujoco":
+            xs.append(float(MjScene(design, obj, approach="side", palm_gap_m=gap).mount_pos[0]))
+        else:
+            scene = Scene(design, obj, approach="side", palm_gap_m=gap)
+            xs.append(float(scene.mount_pos[0]))
+            scene.close_world()
+    assert xs[0] - xs[1] == pytest.approx(0.03, abs=1e-9)
