@@ -18,7 +18,7 @@ import numpy as np
 
 from objects import shape
 from objects.household import HouseholdObject
-from objects.library import get_object
+from objects.library import get_object, object_names
 from studio.design import GripperDesign, design_from_mapping
 from studio.errors import StudioError
 from studio.mechanism import FingerMechanism, MotorModel
@@ -147,6 +147,13 @@ class StudyConfig:
                 raise bad("networks", n, f"choose from: {', '.join(NETWORKS)}")
         if not self.networks or len(set(self.networks)) != len(self.networks):
             raise bad("networks", ",".join(self.networks), "give one or more distinct networks")
+        known = object_names()
+        for o in self.objects:
+            if o not in known:
+                raise bad("objects", o, "give library objects (studio objects) or cylinders like cylinder_60mm")
+        for d in self.cylinders_mm:
+            if not (math.isfinite(d) and 10.0 <= d <= 200.0):
+                raise bad("cylinders_mm", d, "give diameters from 10 to 200 mm")
         if not self.objects and not self.cylinders_mm:
             raise bad("objects", "", "give at least one object or cylinder")
         for m in self.masses_g:
