@@ -115,7 +115,8 @@ def load_study(out_dir: str | Path) -> StudyResult:
 def representative_trial(result: StudyResult, network: str, object: str, diameter_mm: float, mass_g: float,
                          gap_mm: float) -> Task:
     """The task (plain data; `studio.study.tasks.run_task` reruns it) of the cell's trial whose outcome is
-    the cell's modal class (ties: the class first in the taxonomy order of the cell's trials)."""
+    the cell's modal class (a tie goes to the class met first in seed order; no_start only if every
+    trial of the cell is one)."""
     cell = [r for r in result.trials if r["network"] == network and r["object"] == object
             and math.isclose(float(r["diameter_mm"]), float(diameter_mm), abs_tol=0.05)
             and math.isclose(float(r["mass_g"]), float(mass_g)) and abs(float(r["gap_mm"]) - float(gap_mm)) < 1e-3]
