@@ -20,7 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     f = studies.add_parser(
         "fig13", help="movable pulley vs one-by-one closing on light objects, from the side, palm gap swept",
         description="Every network on light objects and thin cylinders, from the side with the palm gap swept "
-        "along the proximal link, at several masses and seeds: outcome rates with Wilson 95 %% intervals, "
+        "along the proximal link, at several masses and seeds: outcome rates with Wilson 95 % intervals, "
         "ejection maps and a conclusion computed from them. Resumes an interrupted run in the same --out.")
     f.add_argument("--quick", action="store_true", help="the quick grid (a couple of minutes on 2 workers)")
     f.add_argument("--out", type=output_path, metavar="DIR", default="study-fig13",

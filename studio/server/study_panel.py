@@ -10,8 +10,7 @@ import viser
 from studio.server.simulate_panel import SimulatePanel
 from studio.server.study_map import StudyTiles, map_html
 from studio.server.tab_config import TabHost
-from studio.session.study import ALL_MASSES
-from studio.sim.outcome import OUTCOME_CLASSES
+from studio.session.study import ALL_MASSES, MAP_CLASSES
 
 DEFAULT_FOLDER = "study-fig13"
 
@@ -38,7 +37,7 @@ class StudyPanel:
         self.run_button.on_click(lambda _e: tab.start_job("study", self._run_quick))
         self.progress: Any = gui.add_progress_bar(0.0, animated=True, visible=False)
         self.network: Any = gui.add_dropdown("Network", ("movable_pulley",), disabled=True)
-        self.metric: Any = gui.add_dropdown("Map of", OUTCOME_CLASSES, initial_value="ejected", disabled=True)
+        self.metric: Any = gui.add_dropdown("Map of", MAP_CLASSES, initial_value="ejected", disabled=True)
         self.mass: Any = gui.add_dropdown("Mass [g]", (ALL_MASSES,), disabled=True)
         for h in (self.network, self.metric, self.mass):
             h.on_update(lambda _e: tab.submit("study", self.show_map))

@@ -29,6 +29,8 @@ from studio.study.tasks import task_inputs
 
 #: The map's "network" that shows sequential's rate minus the movable pulley's.
 DIFFERENCE = "sequential − movable_pulley"
+#: The classes a map can show: the taxonomy.
+MAP_CLASSES: tuple[str, ...] = OUTCOME_CLASSES
 #: The map's mass that pools every mass of the study.
 ALL_MASSES = "all"
 

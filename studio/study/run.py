@@ -112,14 +112,15 @@ def load_study(out_dir: str | Path) -> StudyResult:
     return _tables(config, [done[t.key] for t in tasks], out, 0, figures)
 
 
-def representative_trial(result: StudyResult, network: str, object: str, diameter_mm: float, mass_g: float,
-                         gap_mm: float) -> Task:
+def representative_trial(result: StudyResult, network: str, object: str, diameter_mm: float,
+                         mass_g: float | None, gap_mm: float) -> Task:
     """The task (plain data; `studio.study.tasks.run_task` reruns it) of the cell's trial whose outcome is
     the cell's modal class (a tie goes to the class met first in seed order; no_start only if every
-    trial of the cell is one)."""
+    trial of the cell is one); mass_g None pools the cell over every mass."""
     cell = [r for r in result.trials if r["network"] == network and r["object"] == object
             and math.isclose(float(r["diameter_mm"]), float(diameter_mm), abs_tol=0.05)
-            and math.isclose(float(r["mass_g"]), float(mass_g)) and abs(float(r["gap_mm"]) - float(gap_mm)) < 1e-3]
+            and (mass_g is None or math.isclose(float(r["mass_g"]), float(mass_g)))
+            and abs(float(r["gap_mm"]) - float(gap_mm)) < 1e-3]
     if not cell:
         raise StudyError(f"no trial of network={network!r}, object={object!r}, diameter_mm={diameter_mm!r}, "
                          f"mass_g={mass_g!r}, gap_mm={gap_mm!r} in this study; see its trials.csv for the cells")

@@ -76,14 +76,19 @@ def overlap_at_start(design: GripperDesign, obj: Any, task: Task) -> str | None:
     return start_overlaps(design, layout)
 
 
+def task_inputs(task: Task) -> tuple[GripperDesign, str, Any]:
+    """(design, mechanism, object) of a task's trial: the network's design, the object at the task's mass."""
+    base = design_from_mapping(task.design) if task.design else GripperDesign()
+    design, mechanism = network_design(base, task.network)
+    return design, mechanism, study_object(task.object, task.mass_g)
+
+
 def run_task(task: Task) -> dict[str, Any]:
     """Run one trial of the study (side approach, palm gap) and return its row; a start in which the
     object overlaps the gripper is not simulated (outcome no_start)."""
     from studio.sim.trial import run_trial
 
-    base = design_from_mapping(task.design) if task.design else GripperDesign()
-    design, mechanism = network_design(base, task.network)
-    obj = study_object(task.object, task.mass_g)
+    design, mechanism, obj = task_inputs(task)
     part = overlap_at_start(design, obj, task)
     if part is not None:
         return _row(task, outcome=NO_START, reason=f"the object overlaps the open {part} at the start")
