@@ -52,7 +52,7 @@ def test_equal_torque_sequential_matches_the_movable_pulley_at_the_design_force(
 def test_config_json_round_trip_and_sizes():
     full = StudyConfig.full()
     assert StudyConfig.from_dict(json.loads(full.to_json())) == full
-    assert full.num_tasks() == 16500
+    assert full.num_tasks() == 8000  # 5 networks x 8 objects x 2 masses x 20 gaps x 5 seeds
     gaps = full.gaps_mm()
     d = full.base_design()
     assert len(gaps) == 20 and gaps[0] == 5.0 and gaps[-1] == pytest.approx(d.knuckle_length_mm + d.proximal_length_mm)

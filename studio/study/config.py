@@ -115,8 +115,8 @@ class StudyConfig:
 
     networks: tuple[str, ...] = NETWORKS
     objects: tuple[str, ...] = LIBRARY_OBJECTS
-    cylinders_mm: tuple[float, ...] = (40.0, 50.0, 60.0, 70.0, 80.0, 90.0)
-    masses_g: tuple[float, ...] = (3.0, 30.0, 300.0)
+    cylinders_mm: tuple[float, ...] = (40.0, 60.0, 90.0)
+    masses_g: tuple[float, ...] = (3.0, 300.0)
     gaps: int = 20
     seeds: int = 5
     trial: str = "close"
