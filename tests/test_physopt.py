@@ -18,8 +18,8 @@ from studio.optimise import OptimiseError
 from studio.optimise.physics import Evaluation, PhysicsBudget, evaluate_designs
 from studio.optimise.physopt import choose, front_of
 from studio.optimise.search import SearchSettings, budget_for, open_study, search
-from studio.optimise.stats import wilson_interval
 from studio.optimise.variables import VARY_GROUPS, parse_vary
+from studio.study.stats import wilson_interval
 
 OBJECT = ["tennis_ball"]
 
@@ -41,13 +41,13 @@ def reference(tmp_path_factory) -> str:
         return _history(tmp_path_factory.mktemp("ref"), _settings(), runner)
 
 
-def test_wilson_interval_matches_the_formula_and_stays_in_the_unit_interval():
-    lo, hi = wilson_interval(5, 10)
+def test_the_hold_rate_comes_with_the_studys_wilson_interval():
+    cons = {"design_rules": 0.0, "printable": 0.0, "bed_overflow_mm": -1.0}
+    ev = Evaluation({"x": 1.0}, True, cons, "", held=5, trials=10)
+    assert ev.hold_rate == 0.5 and ev.hold_interval == wilson_interval(5, 10)
+    lo, hi = ev.hold_interval
     assert lo == pytest.approx(0.2366, abs=1e-4) and hi == pytest.approx(0.7634, abs=1e-4)
-    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(0, 10)[1] == pytest.approx(0.2775, abs=1e-4)
-    assert wilson_interval(10, 10)[1] == 1.0 and wilson_interval(0, 0) == (0.0, 1.0)
-    with pytest.raises(ValueError):
-        wilson_interval(3, 2)
+    assert all(math.isnan(v) for v in Evaluation({}, False, cons, "not simulated").hold_interval)
 
 
 def test_vary_expands_groups_and_refuses_a_field_it_cannot_vary_in_one_line():

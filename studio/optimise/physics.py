@@ -34,8 +34,8 @@ from studio.grasp.pool import GraspPool
 from studio.grasp.quality import pool_quality
 from studio.mechanism import FingerMechanism, MotorModel
 from studio.optimise.objective import OptimiseError, resolve_object_names
-from studio.optimise.stats import wilson_interval
 from studio.sim.outcome import OUTCOME_CLASSES
+from studio.study.stats import wilson_interval
 
 #: Outcome columns of the per-object tables: the simulator's taxonomy, then the two ways a trial never ran.
 REFUSED = "refused"
