@@ -6,7 +6,8 @@ import argparse
 
 from studio.cli import add_json_option, emit, output_path
 from studio.files import prepare_output_dir
-from studio.study.report import build_report, summary_text
+from studio.study.report import summary_text
+from studio.study.report_inputs import build_report
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -8,15 +8,14 @@ from __future__ import annotations
 
 import base64
 import html
-import time
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from studio.files import write_atomic
 from studio.study.claims import CLAIMS, Row, evaluate
 from studio.study.report_figures import fig13_rates_png, pool_png, readings_png, sensing_png
-from studio.study.report_inputs import Gathered, gather
 
 #: The figures of each claim's figure key, in order (names in OUT/figures/ without .png); a trailing '*'
 #: takes every figure whose name starts with the rest.
@@ -35,6 +34,15 @@ CAPTIONS = {
     "sensing": "The estimator's grasp state against the simulator's outcome.",
     "fig13_rates": "Fig. 13 study: ejected and held rates per network and mass (Wilson 95 %).",
 }
+
+
+@dataclass
+class Gathered:
+    """The rules' inputs (plain dicts) and the figures already rendered elsewhere (name -> PNG path)."""
+
+    inputs: dict[str, Any]
+    figure_files: dict[str, Path] = field(default_factory=dict)
+    sources: dict[str, str] = field(default_factory=dict)  # part -> "read DIR" / "computed into DIR"
 
 
 @dataclass
@@ -160,16 +168,6 @@ def write_report(out_dir: str | Path, g: Gathered, static_dir: str | Path | None
             if n in figures:
                 files[f"static_{n}"] = write_atomic(Path(static_dir) / f"{n}.png", figures[n])
     return Report(rows, figures, g, files, seconds)
-
-
-def build_report(out_dir: str | Path, *, quick: bool = False, study_dir: str | None = None,
-                 anneal_dir: str | None = None, sensitivity_dir: str | None = None, workers: int | None = None,
-                 static_dir: str | None = None, say: Callable[[str], None] | None = None) -> Report:
-    """Gather (read the given folders, compute the rest into OUT/runs/) and write the report."""
-    t0 = time.perf_counter()
-    g = gather(out_dir, quick=quick, study_dir=study_dir, anneal_dir=anneal_dir, sensitivity_dir=sensitivity_dir,
-               workers=workers, say=say)
-    return write_report(out_dir, g, static_dir, time.perf_counter() - t0)
 
 
 def summary_text(report: Report) -> str:

@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -37,19 +37,11 @@ from studio.study.anneal_seeds import (
     run_anneal_seeds,
     save_summary,
 )
+from studio.study.report import Gathered, Report, write_report
 from studio.study.sensitivity import run_sensitivity
 from studio.study.sensitivity_table import build_table, load_table, save_table
 
 Say = Callable[[str], None]
-
-
-@dataclass
-class Gathered:
-    """The rules' inputs (plain dicts) and the figures already rendered elsewhere (name -> PNG path)."""
-
-    inputs: dict[str, Any]
-    figure_files: dict[str, Path] = field(default_factory=dict)
-    sources: dict[str, str] = field(default_factory=dict)  # part -> "read DIR" / "computed into DIR"
 
 
 def design_part() -> dict[str, Any]:
@@ -165,3 +157,13 @@ def gather(out: str | Path, *, quick: bool = False, study_dir: str | None = None
     for part in ("pool", "sensing"):
         g.sources.setdefault(part, f"computed into {runs} (reused when there)")
     return g
+
+
+def build_report(out_dir: str | Path, *, quick: bool = False, study_dir: str | None = None,
+                 anneal_dir: str | None = None, sensitivity_dir: str | None = None, workers: int | None = None,
+                 static_dir: str | None = None, say: Callable[[str], None] | None = None) -> Report:
+    """Gather (read the given folders, compute the rest into OUT/runs/) and write the report."""
+    t0 = time.perf_counter()
+    g = gather(out_dir, quick=quick, study_dir=study_dir, anneal_dir=anneal_dir, sensitivity_dir=sensitivity_dir,
+               workers=workers, say=say)
+    return write_report(out_dir, g, static_dir, time.perf_counter() - t0)

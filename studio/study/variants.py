@@ -8,8 +8,9 @@ Rules (docs/sensitivity.md):
     * "-20%" multiplies the default by 0.8, "+20%" by 1.2; a field whose default is 0 moves by
       ±20 % of its allowed range instead (the row says so);
     * the value is clamped to the field's bounds (and rounded to a whole number for an int field; a
-      float is not rounded to its slider step, so the move stays 20 %); a variant whose value equals the default after that is kept as a row but not run (its
-      metrics are the baseline's: it says "no change");
+      float is not rounded to its slider step, so the move stays 20 %); a variant whose value equals
+      the default after that is kept as a row but not run (its metrics are the baseline's: it says
+      "no change");
     * a variant the design rules refuse (DesignError) is kept as a row with the refusal as its note.
 """
 
