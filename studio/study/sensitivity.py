@@ -60,14 +60,18 @@ class Budget:
         return asdict(self)
 
 
-_SMALL_STUDY: dict[str, Any] = {"networks": FIG13_NETWORKS, "objects": ("pet_bottle_500ml_empty",),
-                                "cylinders_mm": (50.0, 80.0), "masses_g": (3.0, 300.0), "gaps": 4, "seeds": 1,
-                                "trial": "close", "engine": "mujoco"}
-#: The full analysis: every assumed field, the whole library for the hold rate.
-FULL = Budget("full", _SMALL_STUDY, tuple(object_names()), 1, q_per_object=3, anneal_iterations=8,
+#: The small fixed Fig. 13 study of every variant: two cylinders x two masses x three palm gaps x one seed
+#: x two networks = 24 close trials on MuJoCo.
+_SMALL_STUDY: dict[str, Any] = {"networks": FIG13_NETWORKS, "objects": (), "cylinders_mm": (50.0, 80.0),
+                                "masses_g": (3.0, 300.0), "gaps": 3, "seeds": 1, "trial": "close",
+                                "engine": "mujoco"}
+#: The full analysis: every assumed field, the whole library for the hold rate. The annealing's budget
+#: (5 proposals, 2 grasps per object) is what keeps the whole run near 15 min on two workers
+#: (docs/sensitivity.md gives the measured cost per variant).
+FULL = Budget("full", _SMALL_STUDY, tuple(object_names()), 1, q_per_object=3, anneal_iterations=5,
               anneal_per_object=2)
 #: A smoke-sized analysis (a few minutes on two workers): four fields, five objects, a 3-step annealing.
-QUICK = Budget("quick", {**_SMALL_STUDY, "objects": (), "cylinders_mm": (50.0,), "gaps": 2},
+QUICK = Budget("quick", {**_SMALL_STUDY, "cylinders_mm": (50.0,), "gaps": 2},
                ("chips_can", "soda_can_empty", "mug", "tennis_ball", "pet_bottle_500ml_empty"), 1,
                q_per_object=2, anneal_iterations=3, anneal_per_object=1,
                fields=("finger_friction_ratio", "tendon_force_limit_n", "palm_width_mm", "proximal_spring_nmm_per_rad"))
