@@ -21,6 +21,7 @@ from studio.jsonable import json_default
 #: Subcommand modules under studio/commands, in the order `studio --help` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
     "design", "serve", "batch", "objects", "simulate", "compare", "export", "plan", "optimise", "sensing", "study",
+    "report",
 )
 
 

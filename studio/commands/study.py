@@ -8,6 +8,7 @@ from typing import Any
 from studio.cli import UsageError, add_json_option, emit, output_path
 from studio.commands.batch import add_runner_options
 from studio.commands.progress import progress_bar
+from studio.commands.study_extra import register_subcommands
 from studio.study import NETWORKS, StudyConfig, run_study
 from studio.study.config import ENGINES, parse_list
 from studio.study.tables import summary_table
@@ -35,6 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_runner_options(f)
     add_json_option(f)
     f.set_defaults(handler=_fig13)
+    register_subcommands(studies)
 
 
 def config_from_args(args: argparse.Namespace) -> StudyConfig:

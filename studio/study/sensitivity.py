@@ -29,7 +29,7 @@ import numpy as np
 
 from objects.library import object_names
 from studio.design import GripperDesign
-from studio.engine import InProcessRunner, make_runner
+from studio.engine import InProcessRunner, Runner, make_runner
 from studio.files import write_atomic
 from studio.optimise import GraspPoolObjective, ObjectPool, anneal
 from studio.study import StudyConfig, run_study
@@ -84,7 +84,6 @@ class VariantTask:
     variant: Variant
     budget: Budget
     out_dir: str
-    baseline_fingerprint: str = ""  # of the baseline's Q pool ("" while measuring the baseline itself)
 
 
 def pool_fingerprint(pools: Sequence[ObjectPool]) -> str:
@@ -128,8 +127,8 @@ def _quality(design: GripperDesign, budget: Budget) -> tuple[float, int, str]:
     return score.quality, score.num_grasps, pool_fingerprint(pools)
 
 
-def measure(task: VariantTask) -> dict[str, Any]:
-    """Measure one variant's metrics (a)-(d) in this process; the row of `OUT/variants/<key>.json`."""
+def measure_trials(task: VariantTask) -> dict[str, Any]:
+    """Measure one variant's (a)-(c) in this process: the row of `OUT/variants/<key>.json`, without (d)."""
     v, b = task.variant, task.budget
     design = GripperDesign().replace(**v.overrides())
     row: dict[str, Any] = {**asdict(v), "key": v.key, "budget": b.name}
@@ -141,19 +140,20 @@ def measure(task: VariantTask) -> dict[str, Any]:
     row.update(_lift_hold(design, b))
     seconds["lift"], t = time.perf_counter() - t, time.perf_counter()
     row["q_design"], row["q_num_grasps"], row["q_fingerprint"] = _quality(design, b)
-    seconds["q"], t = time.perf_counter() - t, time.perf_counter()
-    if task.baseline_fingerprint and row["q_fingerprint"] == task.baseline_fingerprint:
-        row["anneal"] = None
-        row["anneal_note"] = "not rerun: the planner's pool at the design is bit-identical to the baseline's"
-    else:
-        with InProcessRunner() as runner:
-            res = anneal(design, "all", b.anneal_iterations, 0, runner, per_object=b.anneal_per_object)
-        row["anneal"] = {"best_mm": list(res.best_mm), "fields": list(res.fields), "best_quality": res.best_quality,
-                         "seed_quality": res.seed_quality}
-        row["anneal_note"] = ""
-    seconds["anneal"] = time.perf_counter() - t
-    row["seconds"] = {k: round(s, 2) for k, s in seconds.items()}
+    seconds["q"] = time.perf_counter() - t
+    row["seconds"] = {k: round(x, 2) for k, x in seconds.items()}
     return row
+
+
+def measure_anneal(task: VariantTask) -> dict[str, Any]:
+    """Measure one variant's (d) in this process: the short annealing from the moved design."""
+    v, b = task.variant, task.budget
+    t = time.perf_counter()
+    with InProcessRunner() as runner:
+        res = anneal(GripperDesign().replace(**v.overrides()), "all", b.anneal_iterations, 0, runner,
+                     per_object=b.anneal_per_object)
+    return {"key": v.key, "best_mm": list(res.best_mm), "fields": list(res.fields), "best_quality": res.best_quality,
+            "seed_quality": res.seed_quality, "seconds": round(time.perf_counter() - t, 2)}
 
 
 @dataclass
@@ -184,21 +184,34 @@ def _read_row(out: Path, key: str, budget: Budget) -> dict[str, Any] | None:
     return dict(row)
 
 
+def _save(out: Path, row: dict[str, Any]) -> None:
+    write_atomic(_row_path(out, row["key"]), json.dumps(row, indent=1) + "\n")
+
+
 def _not_run(v: Variant, budget: Budget) -> dict[str, Any]:
-    return {**asdict(v), "key": v.key, "budget": budget.name, "not_run": True}
+    return {**asdict(v), "key": v.key, "budget": budget.name, "not_run": True, "anneal": None}
+
+
+def _phase(runner: Runner, fn: Callable[[VariantTask], dict[str, Any]], tasks: list[VariantTask],
+           on_done: Callable[[dict[str, Any]], None]) -> None:
+    for _, result in runner.imap(fn, tasks):
+        on_done(result)
 
 
 def run_sensitivity(out_dir: str | Path, *, quick: bool = False, fields: Sequence[str] | None = None,
                     workers: int | None = None, scheduler: str | None = None,
                     progress: Callable[[int, int], None] | None = None) -> SensitivityRun:
-    """Measure the baseline and every variant not yet in `out_dir/variants/` (resumable).
+    """Measure the baseline and every variant not yet finished in `out_dir/variants/` (resumable).
+
+    Two phases on the runner, one variant per task: the trials and Q of every variant (the baseline among
+    them), then the annealing of the variants whose planned pool differs from the baseline's.
 
     Args:
         out_dir: the folder (created); finished variants found there are kept and not rerun.
         quick: the QUICK budget (its four fields unless `fields` is given) instead of FULL.
         fields: the fields to move (default: the budget's, FULL: every assumed numeric field).
-        workers / scheduler: where the variants run (`studio.engine.make_runner`), one variant per task.
-        progress: `progress(done, total)` after each finished variant.
+        workers / scheduler: where the variants run (`studio.engine.make_runner`).
+        progress: `progress(done, total)` after each finished task (trials and annealings count).
     """
     t0 = time.perf_counter()
     budget = QUICK if quick else FULL
@@ -207,32 +220,49 @@ def run_sensitivity(out_dir: str | Path, *, quick: bool = False, fields: Sequenc
     all_variants, skipped = variants(chosen)
     write_atomic(out / "budget.json", json.dumps(budget.to_dict(), indent=2) + "\n")
     rows: dict[str, dict[str, Any]] = {}
-    ran = 0
-    base = all_variants[0]
-    rows[BASELINE] = _read_row(out, BASELINE, budget) or {}
-    if not rows[BASELINE]:
-        rows[BASELINE] = measure(VariantTask(base, budget, str(out)))
-        write_atomic(_row_path(out, BASELINE), json.dumps(rows[BASELINE], indent=1) + "\n")
-        ran += 1
-    todo = []
-    for v in all_variants[1:]:
+    for v in all_variants:
         found = _read_row(out, v.key, budget)
         if found is not None:
             rows[v.key] = found
         elif not v.runnable:
             rows[v.key] = _not_run(v, budget)
-        else:
-            todo.append(VariantTask(v, budget, str(out), rows[BASELINE]["q_fingerprint"]))
-    total, done = len(all_variants), len(all_variants) - len(todo)
-    if progress is not None:
-        progress(done, total)
-    if todo:
-        with make_runner(workers=workers, scheduler=scheduler) as runner:
-            for _, row in runner.imap(measure, todo):
-                write_atomic(_row_path(out, row["key"]), json.dumps(row, indent=1) + "\n")
-                rows[row["key"]] = row
-                ran, done = ran + 1, done + 1
-                if progress is not None:
-                    progress(done, total)
+    todo = [VariantTask(v, budget, str(out)) for v in all_variants if v.key not in rows]
+    by_key = {v.key: v for v in all_variants}
+    state = {"done": 0, "ran": 0}
+    total = len(todo) + sum(1 for v in all_variants if "anneal" not in rows.get(v.key, {}))
+
+    def tick() -> None:
+        state["done"] += 1
+        if progress is not None:
+            progress(state["done"], total)
+
+    def trials_done(row: dict[str, Any]) -> None:
+        rows[row["key"]] = row
+        _save(out, row)
+        state["ran"] += 1
+        tick()
+
+    def anneal_done(result: dict[str, Any]) -> None:
+        row = rows[result.pop("key")]
+        row["anneal"], row["anneal_note"] = result, ""
+        row.setdefault("seconds", {})["anneal"] = result.pop("seconds")
+        _save(out, row)
+        tick()
+
+    with make_runner(workers=workers, scheduler=scheduler) as runner:
+        _phase(runner, measure_trials, todo, trials_done)
+        base_fp = rows[BASELINE]["q_fingerprint"]
+        pending = []
+        for key, row in rows.items():
+            if "anneal" in row:
+                continue
+            if key != BASELINE and row["q_fingerprint"] == base_fp:
+                row["anneal"] = None
+                row["anneal_note"] = "not rerun: the planner's pool at the design is bit-identical to the baseline's"
+                _save(out, row)
+                tick()
+            else:
+                pending.append(VariantTask(by_key[key], budget, str(out)))
+        _phase(runner, measure_anneal, pending, anneal_done)
     ordered = [rows[v.key] for v in all_variants]
-    return SensitivityRun(ordered, skipped, budget, out, ran, time.perf_counter() - t0)
+    return SensitivityRun(ordered, skipped, budget, out, state["ran"], time.perf_counter() - t0)
