@@ -85,8 +85,8 @@ CLAIMS: tuple[Claim, ...] = (
           "reproduced: some (diameter, palm gap) cell of the study's map has sequential ejected more often than "
           "movable_pulley with Wilson intervals apart; refuted: only the reverse occurs; not resolved: no cell "
           "separates", "ejection_map"),
-    Claim("assumed_values", "§II-IV, values left out", "the conclusions hold for the values the paper does not give (ours are "
-          "assumptions)", "not given",
+    Claim("assumed_values", "§II-IV, values left out",
+          "the conclusions hold for the values the paper does not give (ours are assumptions)", "not given",
           "reproduced: no assumed field moved ±20 % flips a Fig. 13 or hold-rate conclusion or moves a rate beyond "
           "its Wilson interval; not resolved: some field does (they are listed)", "sensitivity"),
 )

@@ -21,7 +21,8 @@ from studio.study.report_figures import fig13_rates_png, pool_png, readings_png,
 #: takes every figure whose name starts with the rest.
 FIGURE_GROUPS: dict[str, tuple[str, ...]] = {
     "anneal_spread": ("anneal_spread",), "pool": ("pool",), "pulley_readings": ("pulley_readings",),
-    "sensing": ("sensing",), "fig13": ("fig13_rates",), "ejection_map": ("study_map_difference", "study_map_movable_pulley", "study_map_sequential_equal_torque",
+    "sensing": ("sensing",), "fig13": ("fig13_rates",),
+    "ejection_map": ("study_map_difference", "study_map_movable_pulley", "study_map_sequential_equal_torque",
                      "study_map_*"),
     "sensitivity": ("tornado_hold_rate_library", "tornado_ejected_sequential_equal_torque", "tornado_*"),
 }
