@@ -34,3 +34,10 @@ def test_bad_options_are_refused(capsys, tmp_path):
              "no_such_field")
     _refused(capsys, ["study", "anneal", "--seeds", "2", "--out", str(tmp_path / "a")], "seeds=2", "5 or more")
     _refused(capsys, ["report"], "--out")
+
+
+def test_help_prints_single_per_cent_signs(capsys):
+    with pytest.raises(SystemExit):
+        main(["study", "sensitivity", "--help"])
+    out = capsys.readouterr().out
+    assert "-20 %" in out and "%%" not in out

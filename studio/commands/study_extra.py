@@ -19,8 +19,8 @@ def register_subcommands(sub: argparse._SubParsersAction) -> None:
     """Add `sensitivity` and `anneal` to the `study` command's subparsers."""
     p = sub.add_parser(
         "sensitivity", help="move every assumed design value ±20 %%, one at a time, and measure what changes",
-        description="For every design field marked 'assumed' (studio design fields), move it -20 %% and +20 %% "
-        "(clamped to its bounds; a field whose default is 0 moves by 20 %% of its range) and measure the Fig. 13 "
+        description="For every design field marked 'assumed' (studio design fields), move it -20 % and +20 % "
+        "(clamped to its bounds; a field whose default is 0 moves by 20 % of its range) and measure the Fig. 13 "
         "rates, the library hold rate (MuJoCo lift trials), Q at the design and a short annealing. Writes "
         "sensitivity.csv, sensitivity.json and tornado_<metric>.png; finished variants are kept and skipped on rerun.")
     p.add_argument("--quick", action="store_true", help="four fields, five objects, a 3-step annealing (minutes)")
