@@ -53,5 +53,5 @@ def test_variants_are_measured_once_and_resumed(tmp_path, monkeypatch):
     calls.clear()
     again = sensitivity.run_sensitivity(tmp_path, quick=True, fields=fields, workers=0)
     assert calls == [] and again.ran == 0 and [r["key"] for r in again.rows] == keys
-    with pytest.raises(SensitivityError, match="budget 'quick'"):
+    with pytest.raises(SensitivityError, match="measured with budget anneal_iterations=3, not 5"):
         sensitivity.run_sensitivity(tmp_path, quick=False, fields=fields, workers=0)

@@ -60,10 +60,10 @@ class Budget:
         return asdict(self)
 
 
-#: The small fixed Fig. 13 study of every variant: two cylinders x two masses x three palm gaps x one seed
-#: x two networks = 24 close trials on MuJoCo.
+#: The small fixed Fig. 13 study of every variant: two cylinders x two masses x two palm gaps x one seed
+#: x two networks = 16 close trials on MuJoCo.
 _SMALL_STUDY: dict[str, Any] = {"networks": FIG13_NETWORKS, "objects": (), "cylinders_mm": (50.0, 80.0),
-                                "masses_g": (3.0, 300.0), "gaps": 3, "seeds": 1, "trial": "close",
+                                "masses_g": (3.0, 300.0), "gaps": 2, "seeds": 1, "trial": "close",
                                 "engine": "mujoco"}
 #: The full analysis: every assumed field, the whole library for the hold rate. The annealing's budget
 #: (5 proposals, 2 grasps per object) is what keeps the whole run near 15 min on two workers
@@ -71,7 +71,7 @@ _SMALL_STUDY: dict[str, Any] = {"networks": FIG13_NETWORKS, "objects": (), "cyli
 FULL = Budget("full", _SMALL_STUDY, tuple(object_names()), 1, q_per_object=3, anneal_iterations=5,
               anneal_per_object=2)
 #: A smoke-sized analysis (a few minutes on two workers): four fields, five objects, a 3-step annealing.
-QUICK = Budget("quick", {**_SMALL_STUDY, "cylinders_mm": (50.0,), "gaps": 2},
+QUICK = Budget("quick", {**_SMALL_STUDY, "cylinders_mm": (50.0,)},
                ("chips_can", "soda_can_empty", "mug", "tennis_ball", "pet_bottle_500ml_empty"), 1,
                q_per_object=2, anneal_iterations=3, anneal_per_object=1,
                fields=("finger_friction_ratio", "tendon_force_limit_n", "palm_width_mm", "proximal_spring_nmm_per_rad"))
@@ -184,6 +184,20 @@ def _read_row(out: Path, key: str, budget: Budget) -> dict[str, Any] | None:
     return dict(row)
 
 
+def _check_budget(out: Path, budget: Budget) -> None:
+    """Refuse a folder measured with another budget (naming the setting that differs); else record this one."""
+    path = out / "budget.json"
+    mine = json.loads(json.dumps(budget.to_dict()))
+    if path.is_file():
+        theirs = json.loads(path.read_text(encoding="utf-8"))
+        diff = sorted(k for k in set(mine) | set(theirs) if k != "fields" and mine.get(k) != theirs.get(k))
+        if diff:
+            raise SensitivityError(f"{path}: measured with budget {diff[0]}={theirs.get(diff[0])!r}, not "
+                                   f"{mine.get(diff[0])!r}; allowed: the same --quick setting and version as the "
+                                   "run that made it, or another --out")
+    write_atomic(path, json.dumps(mine, indent=2) + "\n")
+
+
 def _save(out: Path, row: dict[str, Any]) -> None:
     write_atomic(_row_path(out, row["key"]), json.dumps(row, indent=1) + "\n")
 
@@ -218,7 +232,7 @@ def run_sensitivity(out_dir: str | Path, *, quick: bool = False, fields: Sequenc
     out = Path(out_dir)
     chosen = list(fields) if fields is not None else (list(budget.fields) if budget.fields else None)
     all_variants, skipped = variants(chosen)
-    write_atomic(out / "budget.json", json.dumps(budget.to_dict(), indent=2) + "\n")
+    _check_budget(out, budget)
     rows: dict[str, dict[str, Any]] = {}
     for v in all_variants:
         found = _read_row(out, v.key, budget)
