@@ -168,8 +168,11 @@ def tornado_png(table: SensitivityTable, metric: str, top: int = 20) -> bytes:
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
 
-    ranked = table.ranked(metric)[:top]
+    everything = table.ranked(metric)
+    ranked = everything[:top]
     label, unit = METRICS[metric]
+    if len(everything) > top:
+        label += f" (the {top} largest of {len(everything)} fields)"
     fig = Figure(figsize=(8, 0.9 + 0.32 * max(len(ranked), 1)), dpi=100)
     ax = fig.add_subplot(1, 1, 1)
     y = list(range(len(ranked)))[::-1]
