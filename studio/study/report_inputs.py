@@ -139,23 +139,25 @@ def sensitivity_part(runs: Path, quick: bool, sens_dir: str | None, workers: int
 
 def gather(out: str | Path, *, quick: bool = False, study_dir: str | None = None, anneal_dir: str | None = None,
            sensitivity_dir: str | None = None, workers: int | None = None, say: Say | None = None) -> Gathered:
-    """Every input of the report: the given folders read, the rest computed into OUT/runs/."""
+    """Every input of the report: the given folders read, the rest computed into OUT/runs/ (the seconds
+    each part took are kept in `Gathered.sources`)."""
     runs = Path(out) / "runs"
-    g = Gathered({})
+    g = Gathered({"design": design_part()})
     tell = say or (lambda _: None)
-    g.inputs["design"] = design_part()
-    tell("grasp pool at the default design")
-    g.inputs["pool"] = pool_part(runs, workers)
-    tell("sensing: estimator against the simulator")
-    g.inputs["sensing"] = sensing_part(runs, quick, workers)
-    tell("Fig. 13 study")
-    g.inputs["study"] = study_part(runs, quick, study_dir, workers, g)
-    tell("annealing over seeds")
-    g.inputs["anneal"] = anneal_part(runs, quick, anneal_dir, workers, g)
-    tell("sensitivity to the assumed values")
-    g.inputs["sensitivity"] = sensitivity_part(runs, quick, sensitivity_dir, workers, g)
-    for part in ("pool", "sensing"):
-        g.sources.setdefault(part, f"computed into {runs} (reused when there)")
+    parts: list[tuple[str, str, Callable[[], dict[str, Any]]]] = [
+        ("pool", "grasp pool at the default design", lambda: pool_part(runs, workers)),
+        ("sensing", "sensing: estimator against the simulator", lambda: sensing_part(runs, quick, workers)),
+        ("study", "Fig. 13 study", lambda: study_part(runs, quick, study_dir, workers, g)),
+        ("anneal", "annealing over seeds", lambda: anneal_part(runs, quick, anneal_dir, workers, g)),
+        ("sensitivity", "sensitivity to the assumed values",
+         lambda: sensitivity_part(runs, quick, sensitivity_dir, workers, g)),
+    ]
+    for key, label, compute in parts:
+        tell(label)
+        t0 = time.perf_counter()
+        g.inputs[key] = compute()
+        where = g.sources.get(key, f"computed into {runs} (reused when there)")
+        g.sources[key] = f"{where}; {time.perf_counter() - t0:.0f} s this time"
     return g
 
 
