@@ -55,3 +55,15 @@ def test_variants_are_measured_once_and_resumed(tmp_path, monkeypatch):
     assert calls == [] and again.ran == 0 and [r["key"] for r in again.rows] == keys
     with pytest.raises(SensitivityError, match="measured with budget anneal_iterations=3, not 5"):
         sensitivity.run_sensitivity(tmp_path, quick=False, fields=fields, workers=0)
+
+
+def test_a_variant_that_cannot_be_measured_is_a_failed_row(tmp_path):
+    budget = sensitivity.Budget("broken", {"networks": ("no_such_network",)}, ("mug",), 1, 1, 1, 1)
+    v = sensitivity.variants(["palm_width_mm"])[0][1]
+    row = sensitivity.measure_trials(sensitivity.VariantTask(v, budget, str(tmp_path)))
+    assert row["failed"] and "no_such_network" in row["note"] and row["anneal"] is None
+    base = {"field": "", "direction": "baseline", "fig13": {}, "lift_n": 5, "lift_held": 1, "q_design": 1.0,
+            "anneal": None}
+    table = build_table([base, row])
+    assert table.lines[1]["hold_rate_library_change"] != table.lines[1]["hold_rate_library_change"]  # NaN
+    assert table.deciding == {}

@@ -30,6 +30,7 @@ import numpy as np
 from objects.library import object_names
 from studio.design import GripperDesign
 from studio.engine import InProcessRunner, Runner, make_runner
+from studio.errors import StudioError
 from studio.files import write_atomic
 from studio.optimise import GraspPoolObjective, ObjectPool, anneal
 from studio.study import StudyConfig, run_study
@@ -128,7 +129,17 @@ def _quality(design: GripperDesign, budget: Budget) -> tuple[float, int, str]:
 
 
 def measure_trials(task: VariantTask) -> dict[str, Any]:
-    """Measure one variant's (a)-(c) in this process: the row of `OUT/variants/<key>.json`, without (d)."""
+    """Measure one variant's (a)-(c) in this process: the row of `OUT/variants/<key>.json`, without (d).
+    A variant the studio refuses or cannot simulate (a StudioError) becomes a failed row with the reason."""
+    try:
+        return _measure_trials(task)
+    except StudioError as exc:
+        v = task.variant
+        return {**asdict(v), "key": v.key, "budget": task.budget.name, "not_run": True, "failed": True,
+                "anneal": None, "note": "; ".join(filter(None, [v.note, f"failed: {exc}"]))}
+
+
+def _measure_trials(task: VariantTask) -> dict[str, Any]:
     v, b = task.variant, task.budget
     design = GripperDesign().replace(**v.overrides())
     row: dict[str, Any] = {**asdict(v), "key": v.key, "budget": b.name}
@@ -203,7 +214,9 @@ def _save(out: Path, row: dict[str, Any]) -> None:
 
 
 def _not_run(v: Variant, budget: Budget) -> dict[str, Any]:
-    return {**asdict(v), "key": v.key, "budget": budget.name, "not_run": True, "anneal": None}
+    """A variant listed but not measured: no change after clamping (the baseline's metrics), or refused."""
+    return {**asdict(v), "key": v.key, "budget": budget.name, "not_run": True, "anneal": None,
+            "failed": "refused" in v.note}
 
 
 def _phase(runner: Runner, fn: Callable[[VariantTask], dict[str, Any]], tasks: list[VariantTask],

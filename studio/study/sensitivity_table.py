@@ -61,7 +61,7 @@ def counts(row: Mapping[str, Any]) -> dict[str, tuple[int, int]]:
 def metrics(row: Mapping[str, Any], baseline: Mapping[str, Any]) -> dict[str, float]:
     """Every metric of a row; a variant that was not run (no change, refused) or whose annealing was not
     rerun takes the baseline's values (`resolved_row` says which)."""
-    if row.get("not_run") and "refused" in str(row.get("note")):
+    if row.get("failed"):
         return dict.fromkeys(METRICS, math.nan)
     src = baseline if row.get("not_run") else row
     out = {m: (k / n if n else math.nan) for m, (k, n) in counts(src).items()}
