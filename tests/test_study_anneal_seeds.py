@@ -7,6 +7,7 @@ import json
 
 import pytest
 
+from studio.commands.study_extra import _anneal_text
 from studio.optimise import OptimiseError
 from studio.study.anneal_seeds import load_anneal_seeds, run_anneal_seeds
 from studio.study.report import Gathered
@@ -33,6 +34,8 @@ def test_seeds_run_once_then_are_read_and_summarised(tmp_path):
     free = s["readings"]["regression"]["ratio"]["median"]
     assert free == pytest.approx(s["free_closing_ratio"]["median"], rel=1e-6)  # the springs' own ratio
     assert (out / "anneal_summary.json").is_file() and (out / "anneal_spread.png").is_file()
+    text = _anneal_text(s)
+    assert "paper 34.2" in text and "the paper's design median" in text and "free motion" in text
     loaded = load_anneal_seeds(out)
     assert sorted(loaded.seeds) == [0, 1, 2, 3, 4] and len(loaded.paper_q) == 5
     # `studio report --anneal DIR` reads the folder and writes the paper design's Q elsewhere
