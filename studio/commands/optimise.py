@@ -35,7 +35,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "optimise", help="simulated annealing of the link lengths over a grasp pool (paper §III-B, §IV)",
         description="Anneal knuckle, proximal and distal length within Table 1, maximising Q (Σ wrench-space "
         "volume) over a grasp pool re-planned for every candidate; then regress the pulley ratio over the best "
-        "design's pool. Writes history.csv, convergence.png, best_design.toml and result.json to --out.",
+        "design's pool. Writes history.csv, convergence.png, best_design.toml and result.json to --out. "
+        "--objective hold|pareto instead searches with Optuna's NSGA-II for the simulated hold rate (and, for "
+        "pareto, Q, PLA mass, closing time and aperture), resumable in --out; writes history.csv, pareto.csv, "
+        "pareto.png, outcomes.csv, best_design.toml and result.json.",
     )
     add_design_options(p)
     p.add_argument("--objects", default="all", metavar="all|NAME,…",
