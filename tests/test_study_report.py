@@ -9,10 +9,10 @@ from studio.study.claims import CLAIMS, DIFFERS, NOT_RESOLVED, REFUTED, REPRODUC
 from studio.study.report import Gathered, write_report
 
 
-def _summary(ej_seq, ej_mp, n=20):
+def _summary(ej_seq, ej_mp, n=20, mass_g=3.0):
     rows = []
     for net, ej in (("sequential_equal_torque", ej_seq), ("movable_pulley", ej_mp)):
-        rows.append({"network": net, "object": "cylinder_50mm", "diameter_mm": 50.0, "mass_g": 3.0, "n": n,
+        rows.append({"network": net, "object": "cylinder_50mm", "diameter_mm": 50.0, "mass_g": mass_g, "n": n,
                      "ejected": ej, "held": n - ej})
     return rows
 
@@ -69,6 +69,10 @@ def test_fig13_verdict_follows_the_intervals():
     assert fig13({"study": {"summary": _summary(12, 0)}})[1] == REPRODUCED
     assert fig13({"study": {"summary": _summary(2, 1)}})[1] == NOT_RESOLVED  # overlapping intervals
     assert fig13({"study": {"summary": _summary(0, 12)}})[1] == REFUTED
+    # apart only at the heavy mass, overlapping at the light one: the light-object claim differs
+    both = _summary(1, 0) + _summary(12, 0, mass_g=300.0)
+    verdict = fig13({"study": {"summary": both}})
+    assert verdict[1] == DIFFERS and "only at 300 g" in verdict[2] and "at 3 g" in verdict[2]
     assert fig13({})[1] == NOT_RESOLVED
 
 

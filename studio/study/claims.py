@@ -76,8 +76,9 @@ CLAIMS: tuple[Claim, ...] = (
           "sensing"),
     Claim("fig13", "§IV, Fig. 13", "closing the links one by one ejects a light object that the movable pulley holds",
           "ejection with sequential closing, none with the movable pulley",
-          "reproduced: at some mass the sequential network (equal torque when studied) is ejected more often than "
-          "movable_pulley with non-overlapping Wilson 95 % intervals; refuted: movable_pulley is ejected more often, "
+          "the claim is about light objects, so the lightest mass studied decides. reproduced: there the sequential "
+          "network (equal torque when studied) is ejected more often than movable_pulley, Wilson 95 % intervals "
+          "apart; differs: that holds only at heavier masses; refuted: movable_pulley is ejected more often, "
           "intervals apart, at some mass and the reverse nowhere; not resolved: the intervals overlap at every mass",
           "fig13"),
     Claim("ejection_map", "§IV, Fig. 13", "where the ejection happens: it depends on the object's size and where it "
@@ -208,8 +209,12 @@ def fig13(inp: Inputs) -> tuple[str, str, str]:
         if na and nb and intervals_separate(ia, ib):
             (seq_more if ka / na > kb / nb else mp_more).append(f"{m:g} g")
     ours = "ejected " + "; ".join(parts)
-    if seq_more:
+    lightest = f"{min(float(r['mass_g']) for r in summary):g} g"
+    if lightest in seq_more:
         return ours, REPRODUCED, f"{seq} ejected more often, intervals apart, at {', '.join(seq_more)}"
+    if seq_more:
+        return ours, DIFFERS, (f"{seq} is ejected more often, intervals apart, only at {', '.join(seq_more)}; at "
+                               f"{lightest}, the light case the paper describes, the intervals overlap")
     if mp_more:
         return ours, REFUTED, f"movable_pulley ejected more often, intervals apart, at {', '.join(mp_more)}"
     return ours, NOT_RESOLVED, "the Wilson intervals overlap at every mass"
