@@ -64,3 +64,15 @@ def client(app):
     c = HeadlessClient(app.port, token=app.token)
     yield c
     c.close()
+
+
+@pytest.fixture(scope="module")
+def dask_cluster():
+    """A two-worker Dask LocalCluster (processes, one thread each) for the tests of one module."""
+    distributed = pytest.importorskip("distributed")
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                       silence_logs=40)
+    try:
+        yield cluster
+    finally:
+        cluster.close()

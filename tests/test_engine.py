@@ -114,17 +114,6 @@ def test_make_runner_chooses_the_backend_from_the_options() -> None:
         make_runner(-1)
 
 
-@pytest.fixture(scope="module")
-def dask_cluster():
-    distributed = pytest.importorskip("distributed")
-    cluster = distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
-    )
-    try:
-        yield cluster
-    finally:
-        cluster.close()
-
 
 def test_dask_cluster_with_two_workers_gives_the_local_results(dask_cluster) -> None:
     with InProcessRunner() as local:

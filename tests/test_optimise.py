@@ -267,16 +267,6 @@ def test_a_real_pool_run_is_the_same_with_one_and_two_workers() -> None:
     assert a.history == b.history
 
 
-@pytest.fixture(scope="module")
-def dask_cluster():
-    distributed = pytest.importorskip("distributed")
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                       silence_logs=40)
-    try:
-        yield cluster
-    finally:
-        cluster.close()
-
 
 def test_a_local_dask_cluster_with_two_workers_gives_the_local_run(dask_cluster) -> None:
     from studio.engine import make_runner

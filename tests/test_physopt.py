@@ -141,16 +141,6 @@ def test_a_design_the_rules_refuse_is_infeasible_and_loses_to_any_feasible_one()
     assert math.isnan(ev.hold_rate)
 
 
-@pytest.fixture(scope="module")
-def dask_cluster():
-    distributed = pytest.importorskip("distributed")
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                       silence_logs=40)
-    try:
-        yield cluster
-    finally:
-        cluster.close()
-
 
 def test_a_two_worker_dask_cluster_gives_the_local_history(tmp_path, reference, dask_cluster):
     with make_runner(scheduler=dask_cluster.scheduler_address) as runner:
