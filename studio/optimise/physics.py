@@ -88,6 +88,10 @@ class PrintTask:
     fields: Mapping[str, Any]
 
 
+#: Printed mass [g] and bed overflow [mm] are kept to this many decimals (10 mg, 10 µm).
+MASS_DECIMALS = 2
+
+
 @dataclass(frozen=True)
 class PrintCheck:
     """A design's print checks: PLA mass of one gripper, whether every part is a sound solid, bed overflow."""
@@ -112,7 +116,10 @@ def print_check(task: PrintTask) -> PrintCheck:
     too_big = [n for n, c in checks.items() if not c.fits_bed]
     reasons = ([f"not a sound solid: {', '.join(unsound)}"] if unsound else []) + \
         ([f"does not fit the bed: {', '.join(too_big)}"] if too_big else [])
-    return PrintCheck(total_printed_mass_g(checks), not unsound, float(overflow), "; ".join(reasons))
+    # rounded: manifold's parallel volume sums change in the last digits with the number of threads (a worker
+    # process runs with one, studio.engine.WORKER_THREAD_ENV), and the result must not depend on the runner
+    return PrintCheck(round(total_printed_mass_g(checks), MASS_DECIMALS), not unsound,
+                      round(float(overflow), MASS_DECIMALS), "; ".join(reasons))
 
 
 @dataclass(frozen=True)
