@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -17,3 +18,14 @@ def json_default(obj: Any) -> Any:
     if isinstance(obj, set | frozenset):
         return sorted(obj, key=repr)
     return str(obj)
+
+
+def finite_or_none(x: Any) -> Any:
+    """`x` with every non-finite float (NaN, ±inf), also inside dicts, lists and tuples, as None: strict JSON."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: finite_or_none(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [finite_or_none(v) for v in x]
+    return x

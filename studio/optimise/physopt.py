@@ -18,6 +18,7 @@ import numpy as np
 
 from studio.design import GripperDesign, design_to_text, write_atomic
 from studio.engine import Runner
+from studio.jsonable import finite_or_none
 from studio.optimise.paper import PAPER_LENGTHS_MM
 from studio.optimise.physics import (
     CONSTRAINTS,
@@ -150,7 +151,8 @@ class SearchResult:
         paths = {"history": write_atomic(out / "history.csv", self.history_csv()),
                  "pareto": write_atomic(out / "pareto.csv", self.history_csv(self.front)),
                  "outcomes": write_atomic(out / "outcomes.csv", self.outcomes_csv()),
-                 "result": write_atomic(out / "result.json", json.dumps(_clean(self.to_dict()), indent=2) + "\n")}
+                 "result": write_atomic(out / "result.json",
+                                       json.dumps(finite_or_none(self.to_dict()), indent=2) + "\n")}
         if self.best_design is not None:
             paths["best_design"] = write_atomic(out / "best_design.toml", design_to_text(self.best_design, "toml"))
         if plot:
@@ -162,15 +164,6 @@ class SearchResult:
 def _num(v: float) -> str:
     return "" if not math.isfinite(float(v)) else repr(round(float(v), 6))
 
-
-def _clean(x: Any) -> Any:
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_clean(v) for v in x]
-    return x
 
 
 def _summary(ev: Evaluation) -> dict[str, Any]:

@@ -39,6 +39,7 @@ from studio.design import GripperDesign
 from studio.engine import Runner
 from studio.errors import JobCancelledError
 from studio.files import prepare_output_dir
+from studio.jsonable import finite_or_none
 from studio.optimise.objective import OptimiseError
 from studio.optimise.physics import CONSTRAINTS, Evaluation, PhysicsBudget, evaluate_designs
 from studio.optimise.physopt import OBJECTIVES, SearchResult, cross_check, format_search
@@ -140,15 +141,6 @@ def _told_values(settings: SearchSettings, ev: Evaluation) -> list[float]:
     return out
 
 
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
-    return x
-
 
 def _unjson(x: Any) -> Any:
     if x is None:
@@ -233,7 +225,7 @@ def _evaluate_and_tell(study: optuna.Study, settings: SearchSettings, base: Grip
     evals = evaluate_designs(base, names, points, settings.budget, runner, progress=on_task)
     for t, ev in zip(pending, evals, strict=True):
         trial = optuna.trial.Trial(study, t._trial_id)
-        trial.set_user_attr("evaluation", _jsonable(ev.to_dict()))
+        trial.set_user_attr("evaluation", finite_or_none(ev.to_dict()))
         with warnings.catch_warnings():  # a resumed trial may hold its (identical) constraints already
             warnings.simplefilter("ignore")
             for c in CONSTRAINTS:

@@ -23,6 +23,7 @@ from typing import Any
 from studio.design import GripperDesign
 from studio.engine import Runner, make_runner
 from studio.files import write_atomic
+from studio.jsonable import finite_or_none
 from studio.optimise import (
     PAPER_ITERATIONS,
     PAPER_LENGTHS_MM,
@@ -214,17 +215,8 @@ def spread_png(seeds: AnnealSeeds) -> bytes:
 def save_summary(seeds: AnnealSeeds, summary_dir: str | Path) -> AnnealSeeds:
     """anneal_summary.json and anneal_spread.png into `summary_dir`."""
     d = Path(summary_dir)
-    write_atomic(d / "anneal_summary.json", json.dumps(_finite(seeds.summary()), indent=1) + "\n")
+    write_atomic(d / "anneal_summary.json", json.dumps(finite_or_none(seeds.summary()), indent=1) + "\n")
     if seeds.seeds:
         write_atomic(d / "anneal_spread.png", spread_png(seeds))
     return seeds
 
-
-def _finite(v: Any) -> Any:
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if isinstance(v, dict):
-        return {k: _finite(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [_finite(x) for x in v]
-    return v

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from studio.files import write_atomic
+from studio.jsonable import finite_or_none
 from studio.study.stats import intervals_separate, wilson_interval
 
 NETS = ("movable_pulley", "sequential_equal_torque")
@@ -190,21 +191,13 @@ def tornado_png(table: SensitivityTable, metric: str, top: int = 20) -> bytes:
     return buf.getvalue()
 
 
-def _clean(v: Any) -> Any:
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [_clean(x) for x in v]
-    return v
-
 
 def save_table(table: SensitivityTable, out_dir: str | Path, *, plots: bool = True) -> dict[str, Path]:
     """sensitivity.csv, sensitivity.json and (with plots) tornado_<metric>.png for every metric."""
     out = Path(out_dir)
     files = {"csv": write_atomic(out / "sensitivity.csv", csv_text(table)),
-             "json": write_atomic(out / "sensitivity.json", json.dumps(_clean(table.to_dict()), indent=1) + "\n")}
+             "json": write_atomic(out / "sensitivity.json",
+                                  json.dumps(finite_or_none(table.to_dict()), indent=1) + "\n")}
     if plots:
         for m in METRICS:
             files[f"tornado_{m}"] = write_atomic(out / f"tornado_{m}.png", tornado_png(table, m))
