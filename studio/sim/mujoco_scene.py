@@ -39,6 +39,7 @@ WORLD_HALF_EXTENT_M = 3.0
 JOINT_LIMIT_SLACK_RAD = 0.35
 MAX_JOINT_SPEED_RAD_S = 200.0
 _LINKS = ("proximal", "distal")
+PALM_CODE = 4  # `_pair_code` of an object contact with the palm or a knuckle (0..3: the finger links)
 _ROLES = ("knuckle", "proximal", "distal", "carriage", "spool")
 
 
@@ -180,6 +181,7 @@ class MjScene:
         palm_geom = self._is_palm[self._geom_body]
         pair_palm = np.outer(on_object, palm_geom)
         self._pair_palm = (pair_palm | pair_palm.T).ravel()  # object against palm or knuckle
+        self._pair_code = np.where(self._pair_link >= 0, self._pair_link, np.where(self._pair_palm, PALM_CODE, -1))
         self._gripper_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] not in (0, self._object_body)
                                and m.geom_contype[g] and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
 
@@ -286,9 +288,9 @@ class MjScene:
         contact = self.data.contact
         # role of a phalanx not touched yet in each contact with the object (−1: none); one lookup per contact
         role = self._untouched_role[contact.geom @ self._pair_key]
-        new = role >= 0
-        if not new.any():
+        if role.max() < 0:
             return
+        new = role >= 0
         dist, pos, active = contact.dist, contact.pos, contact.includemargin  # acting within its margin
         for k in np.nonzero(new)[0]:
             i, j = divmod(int(role[k]), 2)
@@ -302,7 +304,9 @@ class MjScene:
     def contact_forces(self) -> tuple[np.ndarray, np.ndarray, float]:
         """Summed normal force per finger link, force-weighted contact point, palm+knuckle force.
 
-        Computed once per physics step (the lift's stop test and the recorder both ask)."""
+        Computed once per physics step (the lift's stop test and the recorder both ask). The few
+        contacts that count are summed in a Python loop, in contact order: a numpy call costs more
+        than the handful of additions it would vectorise, and the sums are the same as `np.bincount`'s."""
         if self._forces_at == self.steps and self._forces is not None:
             return self._forces
         force = np.zeros((2, 2))
@@ -310,21 +314,31 @@ class MjScene:
         palm = 0.0
         if self.data.ncon:
             contact = self.data.contact
-            keys = contact.geom @ self._pair_key  # one flat lookup per contact: its link, or palm
-            link, on_palm = self._pair_link[keys], self._pair_palm[keys]
-            idx = np.flatnonzero((link >= 0) | on_palm)
+            code = self._pair_code[contact.geom @ self._pair_key]  # per contact: its link 0..3, 4 palm, −1 neither
+            idx = np.flatnonzero(code >= 0)
             if len(idx):
-                fn = self._normal_forces(contact, idx)
-                r = link[idx]
-                finger = r >= 0
-                r, f = r[finger], fn[finger]
-                per_link: np.ndarray = np.bincount(r, weights=f, minlength=4).astype(float)
-                force = per_link.reshape(2, 2)
-                pos = contact.pos[idx[finger]]
-                moment = np.stack([np.bincount(r, weights=pos[:, c] * f, minlength=4) for c in range(3)], axis=1)
-                on = per_link > 0
-                point.reshape(4, 3)[on] = moment[on] / per_link[on, None]
-                palm = float(fn[on_palm[idx]].sum())
+                fn = self._normal_forces(contact, idx).tolist()
+                roles = code[idx].tolist()
+                pos = contact.pos[idx].tolist()
+                per = [0.0] * 4
+                mom = [[0.0, 0.0, 0.0] for _ in range(4)]
+                on_palm = []
+                for r, f, p in zip(roles, fn, pos, strict=True):
+                    if r == PALM_CODE:
+                        on_palm.append(f)
+                        continue
+                    per[r] += f
+                    m = mom[r]
+                    m[0] += p[0] * f
+                    m[1] += p[1] * f
+                    m[2] += p[2] * f
+                force[:] = np.reshape(per, (2, 2))
+                flat = point.reshape(4, 3)
+                for r in range(4):
+                    if per[r] > 0:
+                        flat[r] = np.divide(mom[r], per[r])
+                if on_palm:
+                    palm = float(np.sum(on_palm))  # numpy's summation, as before
         self._forces, self._forces_at = (force, point, palm), self.steps
         return self._forces
 
@@ -374,13 +388,16 @@ class MjScene:
 
     def _check_divergence(self) -> None:
         d = self.data
-        pos, q = self.records.last("positions_m"), self.records.last("q_rad")
+        k = len(self.records) - 1
+        pos, q = self.records.buf["positions_m"][k], self.records.buf["q_rad"][k]
         qd = d.qvel[self._v_adr]
-        if not (np.isfinite(d.qvel).all() and np.isfinite(pos).all()):
+        # a sum is NaN or infinite if any term is (it could also overflow, which only a blown-up state reaches)
+        if not math.isfinite(float(d.qvel.sum()) + float(pos.sum())):
             raise SimulationDivergedError(f"diverged at t = {self.t:.3f} s: a MuJoCo state is not finite")
         viol = np.maximum(self._q_lo - q, q - self._q_hi)
         worst = float(viol.max())
-        self.max_limit_violation_rad = max(self.max_limit_violation_rad, worst)
+        if worst > self.max_limit_violation_rad:
+            self.max_limit_violation_rad = worst
         if worst > JOINT_LIMIT_SLACK_RAD:
             k = int(np.argmax(viol))
             raise SimulationDivergedError(f"diverged at t = {self.t:.3f} s: joint "
@@ -388,12 +405,13 @@ class MjScene:
                                           f"{q[k]:.3f} rad is {viol[k]:.2f} rad past its limits "
                                           f"[{self._q_lo[k]:.3f}, {self._q_hi[k]:.3f}] "
                                           f"(allowed slack {JOINT_LIMIT_SLACK_RAD} rad)")
-        if np.abs(qd).max() > MAX_JOINT_SPEED_RAD_S:
+        if max(float(qd.max()), -float(qd.min())) > MAX_JOINT_SPEED_RAD_S:
             k = int(np.argmax(np.abs(qd)))
             raise SimulationDivergedError(f"diverged at t = {self.t:.3f} s: joint "
                                           f"finger_{k // 2}_{_LINKS[k % 2]}_joint "
                                           f"turns at {qd[k]:.1f} rad/s (limit {MAX_JOINT_SPEED_RAD_S})")
-        if np.abs(pos).max() > WORLD_HALF_EXTENT_M or pos[:, 2].min() < -0.5:
+        hi, lo = float(pos.max()), float(pos.min())
+        if hi > WORLD_HALF_EXTENT_M or lo < -WORLD_HALF_EXTENT_M or (lo < -0.5 and pos[:, 2].min() < -0.5):
             out = (np.abs(pos) > WORLD_HALF_EXTENT_M).any(axis=1) | (pos[:, 2] < -0.5)
             i = int(np.argmax(out))
             raise SimulationDivergedError(f"diverged at t = {self.t:.3f} s: {self.body_names[i]} left the world "
