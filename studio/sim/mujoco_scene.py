@@ -21,6 +21,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from cad.mjcf import DEFAULT_RECIPE, MODEL_FILE, Recipe
+from studio.cache import BoundedCache
 from studio.design import MECHANISMS, GripperDesign
 from studio.errors import JobCancelledError, SimulationDivergedError, SimulationError
 from studio.gearmotor import SpoolDynamics
@@ -80,11 +81,7 @@ class MjScene:
         files = gripper_files(design, self.mechanism, recipe)
         root = ET.fromstring(files[MODEL_FILE])
         add_scene(root, self.object_model, layout.object_position_m, layout.object_wxyz, recipe.object_margin_m)
-        assets = {k: v for k, v in files.items() if k != MODEL_FILE}
-        try:
-            self.model = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"), assets)
-        except ValueError as exc:
-            raise SimulationError(f"MuJoCo could not compile the scene: {exc}") from None
+        self.model = _compiled(files, ET.tostring(root, encoding="unicode"))
         self.data = mujoco.MjData(self.model)
         self.dt = float(self.model.opt.timestep)
         self._index_model()
@@ -490,6 +487,25 @@ class MjScene:
             "max_tendon_force_n": self.max_force_n, "approach": self.approach,
             "palm_start_m": [float(v) for v in self.mount_pos],
         }
+
+
+#: Compiled scenes by their MJCF text and meshes: the grasps of one object planned for one design
+#: compile to the same model, and a scene never writes to its model (each has its own MjData).
+_COMPILED: BoundedCache[tuple[str, tuple[tuple[str, int], ...]], Any] = BoundedCache(8)
+
+
+def _compiled(files: dict[str, bytes], xml: str) -> Any:
+    """The MjModel of a scene's MJCF text with the gripper package's meshes, compiled once."""
+    assets = {k: v for k, v in files.items() if k != MODEL_FILE}
+    key = (xml, tuple(sorted((k, hash(v)) for k, v in assets.items())))
+
+    def compile_scene() -> Any:
+        try:
+            return mujoco.MjModel.from_xml_string(xml, assets)
+        except ValueError as exc:
+            raise SimulationError(f"MuJoCo could not compile the scene: {exc}") from None
+
+    return _COMPILED.get_or_make(key, compile_scene)
 
 
 def wxyz_matrices(q: np.ndarray) -> np.ndarray:
