@@ -153,14 +153,39 @@ def test_the_cli_writes_the_run_directory_and_cross_checks_the_chosen_design(tmp
     out = tmp_path / "run"
     assert main(["optimise", "--objective", "hold", "--objects", "tennis_ball", "--per-object", "1",
                  "--population", "2", "--iterations", "2", "--seed", "1", "--workers", "0", "--out", str(out),
-                 "--json"]) == 0
+                 "--holdout-seeds", "1", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     for name in ("history.csv", "pareto.csv", "pareto.png", "best_design.toml", "result.json", "outcomes.csv",
                  "study.journal"):
         assert (out / name).stat().st_size > 0, name
     assert data["settings"]["budget"]["engine"] == "mujoco" and data["num_evaluations"] == 2
-    assert set(data["cross_check"]) == {"chosen/pybullet", "paper/mujoco", "paper/pybullet"}
+    held_out = {"chosen/mujoco held-out", "paper/mujoco held-out"}
+    assert set(data["cross_check"]) == {"chosen/pybullet", "paper/mujoco", "paper/pybullet", *held_out}
+    assert all(data["cross_check"][k]["trials"] == 1 for k in held_out)  # 1 object x 1 grasp x 1 new seed
     assert {r["design"] for r in data["outcomes"]} == {"chosen/mujoco", "chosen/pybullet", "paper/mujoco",
-                                                       "paper/pybullet"}
+                                                       "paper/pybullet", *held_out}
     assert main(["optimise", "--vary", "palm", "--workers", "0", "--out", str(out)]) == 2
     assert "--vary is for --objective hold or pareto" in capsys.readouterr().err
+    assert main(["optimise", "--holdout-seeds", "2", "--workers", "0", "--out", str(out)]) == 2
+    assert "--holdout-seeds is for --objective hold or pareto" in capsys.readouterr().err
+
+
+def test_held_out_seeds_are_the_seeds_after_the_searchs_own():
+    """first_seed=1 plans and lifts exactly what the second seed of a two-seed task does (new grasps),
+    and a budget's first_seed reaches the tasks of an evaluation."""
+    from collections import Counter
+
+    from studio.optimise.physics import ObjectTask, trial_object
+
+    design = GripperDesign()
+    a = trial_object(ObjectTask(design.to_dict(), OBJECT[0], 1, 2, "mujoco", 1))
+    b = trial_object(ObjectTask(design.to_dict(), OBJECT[0], 1, 1, "mujoco", 1, first_seed=1))
+    assert (a.seeds, b.seeds) == ((0, 1), (1,))
+    assert len(a.outcomes) == 2 and b.outcomes == a.outcomes[1:]
+    later = PhysicsBudget.of(OBJECT, per_object=1, seeds=1, q_per_object=1, first_seed=1)
+    with InProcessRunner() as runner:
+        (one,) = evaluate_designs(design, [], [[]], later, runner)
+    assert one.trials == 1 and one.outcomes[OBJECT[0]] == dict(Counter(b.outcomes))
+    assert later.to_dict()["first_seed"] == 1 and "first_seed" not in PhysicsBudget.of(OBJECT).to_dict()
+    with pytest.raises(OptimiseError, match="first_seed=-1"):
+        PhysicsBudget.of(OBJECT, first_seed=-1)

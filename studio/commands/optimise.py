@@ -66,6 +66,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "generations = ceil(--iterations / N)")
     p.add_argument("--q-per-object", type=int, default=42, metavar="N",
                    help="pareto: grasps planned per object for Q (default 42)")
+    p.add_argument("--holdout-seeds", type=int, default=None, metavar="N",
+                   help="hold/pareto: after the search, score the chosen and the paper's design again on N "
+                   "planner seeds the search never used (new grasps; default 3, --quick 1; 0: skip)")
     p.add_argument("--quick", action="store_true",
                    help="hold/pareto: a run of a few minutes (chips can, mug, PET bottle x 1 grasp, 2 generations "
                    "of 4, Q over 8 grasps per object)")
@@ -82,9 +85,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _optimise(args: argparse.Namespace) -> int:
     if args.objective != "q":
         return _physics(args)
-    if args.vary or args.quick:
-        raise OptimiseError(f"--{'vary' if args.vary else 'quick'} is for --objective hold or pareto; allowed "
-                            "with q: the link lengths only")
+    given = [o for o, v in (("vary", args.vary), ("quick", args.quick), ("holdout-seeds", args.holdout_seeds))
+             if v not in (None, False, ())]
+    if given:
+        raise OptimiseError(f"--{given[0]} is for --objective hold or pareto; allowed with q: the link lengths "
+                            "only")
     if args.per_object is None:
         args.per_object = 42
     design = design_from_args(args)
@@ -182,11 +187,14 @@ def _physics(args: argparse.Namespace) -> int:
     generations = quick.generations if args.quick else max(1, math.ceil(args.iterations / max(population, 1)))
     settings = SearchSettings(args.objective, budget, vary=args.vary or (), population=population,
                               generations=generations, seed=args.seed)
+    holdout = (1 if args.quick else 3) if args.holdout_seeds is None else args.holdout_seeds
+    if holdout < 0:
+        raise OptimiseError(f"--holdout-seeds {holdout} is not allowed; allowed: >= 0")
     design = design_from_args(args)
     out = prepare_output_dir(args.out, "--out folder")
     with runner_from_args(args) as runner, progress_bar(f"NSGA-II {args.objective} ({runner.description})",
                                                         enabled=not args.json) as update:
-        result = search(settings, out, runner, design, progress=lambda d, t: update(d, t))
+        result = search(settings, out, runner, design, progress=lambda d, t: update(d, t), holdout_seeds=holdout)
     paths = result.save(out, plot=not args.no_plot)
     data: dict[str, Any] = {**result.to_dict(), "outcomes": result.outcome_rows(),
                             "files": {k: str(v) for k, v in paths.items()}}

@@ -56,11 +56,16 @@ class PhysicsBudget:
     seeds: int = 1
     engine: str = "mujoco"
     q_per_object: int = 42
+    #: the first planner (and trial) seed; the seeds are first_seed … first_seed + seeds − 1. A search
+    #: uses 0; the held-out re-scoring of its chosen design uses the seeds after the search's.
+    first_seed: int = 0
 
     def __post_init__(self) -> None:
         for name in ("per_object", "seeds", "q_per_object"):
             if getattr(self, name) < 1:
                 raise OptimiseError(f"{name}={getattr(self, name)} is not allowed; allowed: >= 1")
+        if self.first_seed < 0:
+            raise OptimiseError(f"first_seed={self.first_seed} is not allowed; allowed: >= 0")
         if self.engine not in PHYSICS_ENGINES:
             raise OptimiseError(f"engine={self.engine!r} is not allowed; allowed: {', '.join(PHYSICS_ENGINES)}")
 
@@ -76,8 +81,9 @@ class PhysicsBudget:
         return "pybullet" if self.engine == "mujoco" else "mujoco"
 
     def to_dict(self) -> dict[str, Any]:
-        return {"objects": list(self.objects), "per_object": self.per_object, "seeds": self.seeds,
-                "engine": self.engine, "q_per_object": self.q_per_object, "trials": self.num_trials}
+        out = {"objects": list(self.objects), "per_object": self.per_object, "seeds": self.seeds,
+               "engine": self.engine, "q_per_object": self.q_per_object, "trials": self.num_trials}
+        return {**out, "first_seed": self.first_seed} if self.first_seed else out  # a search's runs keep their key
 
 
 # ---------------------------------------------------------------- worker tasks (plain data in, plain data out)
@@ -130,6 +136,7 @@ class ObjectTask:
     seeds: int
     engine: str
     q_per_object: int
+    first_seed: int = 0
 
 
 @dataclass(frozen=True)
@@ -142,6 +149,7 @@ class ObjectTrials:
     plan_s: float
     sim_s: float
     cpu_s: float = 0.0  # CPU time of the worker process for this task (wall time is inflated on a busy machine)
+    seeds: tuple[int, ...] = ()  # the planner (and trial) seeds, in the order of `outcomes`
 
 
 def trial_object(task: ObjectTask) -> ObjectTrials:
@@ -154,11 +162,12 @@ def trial_object(task: ObjectTask) -> ObjectTrials:
     obj = get_object(task.object_name)
     outcomes: list[str] = []
     quality, plan_s, sim_s = 0.0, 0.0, 0.0
-    for s in range(task.seeds):
+    for s in range(task.first_seed, task.first_seed + task.seeds):
         t0 = time.perf_counter()
-        asked = max(task.per_object, task.q_per_object) if s == 0 else task.per_object
+        first = s == task.first_seed
+        asked = max(task.per_object, task.q_per_object) if first else task.per_object
         grasps = plan_grasps(design, obj, num_grasps=asked, seed=s)
-        if s == 0:
+        if first:
             q_grasps = grasps[:task.q_per_object]
             quality = pool_quality(np.array([g.quality.volume for g in q_grasps], dtype=float),
                                    np.array([g.quality.force_closure for g in q_grasps], dtype=bool))
@@ -176,7 +185,7 @@ def trial_object(task: ObjectTask) -> ObjectTrials:
         outcomes.extend([NOT_PLANNED] * (task.per_object - len(pool)))
         sim_s += time.perf_counter() - t1
     return ObjectTrials(task.object_name, tuple(outcomes), float(quality), plan_s, sim_s,
-                        time.process_time() - cpu0)
+                        time.process_time() - cpu0, tuple(range(task.first_seed, task.first_seed + task.seeds)))
 
 
 # ---------------------------------------------------------------- one candidate's evaluation
@@ -259,7 +268,7 @@ def evaluate_designs(base: GripperDesign, names: Sequence[str], points: Sequence
                       strict=True))
     feasible = [i for i in valid if prints[i].printable and prints[i].bed_overflow_mm <= 0]
     tasks = [ObjectTask(designs[i].to_dict(), n, budget.per_object, budget.seeds, budget.engine,  # type: ignore[union-attr]
-                        budget.q_per_object) for i in feasible for n in budget.objects]
+                        budget.q_per_object, budget.first_seed) for i in feasible for n in budget.objects]
     done = [0]
 
     def on_progress(d: int, total: int) -> None:

@@ -19,6 +19,7 @@ import numpy as np
 from studio.design import GripperDesign, design_to_text, write_atomic
 from studio.engine import Runner
 from studio.jsonable import finite_or_none
+from studio.optimise.objective import OptimiseError
 from studio.optimise.paper import PAPER_LENGTHS_MM
 from studio.optimise.physics import (
     CONSTRAINTS,
@@ -35,6 +36,9 @@ OBJECTIVES: dict[str, tuple[tuple[str, str], ...]] = {
     "pareto": (("hold_rate", "maximize"), ("quality", "maximize"), ("mass_g", "minimize"),
                ("closing_time_s", "minimize"), ("aperture_mm", "maximize")),
 }
+
+#: The label's suffix of the scores on seeds the search never saw (`cross_check`'s holdout_seeds).
+HELD_OUT = "held-out"
 
 CHOICE_RULE = ("the feasible front point with the highest hold rate (ties: higher Q, then lower PLA mass, "
                "then the earlier trial)")
@@ -173,18 +177,31 @@ def _summary(ev: Evaluation) -> dict[str, Any]:
             "aperture_mm": ev.aperture_mm, "reason": ev.reason}
 
 
-def cross_check(result: SearchResult, runner: Runner) -> dict[str, Evaluation]:
-    """The chosen design in the other engine, the paper's design in both (the same objects and grasps)."""
+def cross_check(result: SearchResult, runner: Runner, holdout_seeds: int = 0) -> dict[str, Evaluation]:
+    """The chosen design in the other engine, the paper's design in both (the same objects and grasps).
+
+    With `holdout_seeds`, the chosen and the paper's design are also scored on that many planner
+    seeds after the search's own (new grasps, new trial seeds) in the search's engine. The best of
+    many noisy evaluations is biased upward (it was chosen for being high); the held-out score is not.
+    """
     if result.chosen is None:
         return {}
+    if holdout_seeds < 0:
+        raise OptimiseError(f"holdout_seeds={holdout_seeds} is not allowed; allowed: >= 0")
     budget: PhysicsBudget = result.settings.budget
     other = replace(budget, engine=budget.other_engine())
     chosen = result.history[result.chosen]
     point = [[chosen.values[n] for n in result.names]]
     paper = result.paper_design()
-    return {f"chosen/{other.engine}": evaluate_designs(result.base, result.names, point, other, runner)[0],
-            f"paper/{budget.engine}": evaluate_designs(paper, [], [[]], budget, runner)[0],
-            f"paper/{other.engine}": evaluate_designs(paper, [], [[]], other, runner)[0]}
+    out = {f"chosen/{other.engine}": evaluate_designs(result.base, result.names, point, other, runner)[0],
+           f"paper/{budget.engine}": evaluate_designs(paper, [], [[]], budget, runner)[0],
+           f"paper/{other.engine}": evaluate_designs(paper, [], [[]], other, runner)[0]}
+    if holdout_seeds:
+        held = replace(budget, seeds=holdout_seeds, first_seed=budget.first_seed + budget.seeds)
+        label = f"{budget.engine} {HELD_OUT}"
+        out[f"chosen/{label}"] = evaluate_designs(result.base, result.names, point, held, runner)[0]
+        out[f"paper/{label}"] = evaluate_designs(paper, [], [[]], held, runner)[0]
+    return out
 
 
 def point_label(i: int, ev: Evaluation) -> str:
@@ -209,6 +226,11 @@ def format_search(result: SearchResult) -> str:
         lines.append(f"  {label:18s} hold {e.held}/{e.trials} = {e.hold_rate:.1%} (Wilson 95 % {lo:.1%} to "
                      f"{hi:.1%}), Q {e.quality:.3g}, {e.mass_g:.0f} g, closes in {e.closing_time_s:.2f} s, "
                      f"fits {e.aperture_mm:.0f} mm")
+    if any(k.endswith(HELD_OUT) for k in result.cross):
+        b = s.budget
+        last = b.first_seed + b.seeds - 1
+        lines.append(f"  ({HELD_OUT}: planner seeds after the search's {b.first_seed}-{last}: new grasps and trial "
+                     "seeds; the search's best is biased upward, this score is not)")
     lines.append("  (trials the planner could not plan or the simulator refused to start count as not held)")
     return "\n".join(lines)
 

@@ -170,7 +170,8 @@ def _ask_generation(study: optuna.Study, settings: SearchSettings, end: int) -> 
 
 def search(settings: SearchSettings, out_dir: str | Path, runner: Runner, base: GripperDesign | None = None, *,
            on_generation: GenerationFn | None = None, progress: Callable[[int, int], None] | None = None,
-           cancel: Callable[[], bool] | None = None, cross_check_engine: bool = True) -> SearchResult:
+           cancel: Callable[[], bool] | None = None, cross_check_engine: bool = True,
+           holdout_seeds: int = 0) -> SearchResult:
     """Run (or resume) the NSGA-II search in `out_dir`; then cross-check the chosen design in the other engine.
 
     Args:
@@ -182,6 +183,9 @@ def search(settings: SearchSettings, out_dir: str | Path, runner: Runner, base: 
         progress: `progress(done, total)` over the run's evaluations (tasks within a generation included).
         cancel: polled between tasks; True raises JobCancelledError (the study keeps what was told).
         cross_check_engine: evaluate the chosen and the paper's design in the other engine too.
+        holdout_seeds: with the cross-check, also score the chosen and the paper's design on this many
+            planner seeds after the search's own (`physopt.cross_check`); it does not enter the run's
+            settings, so a finished run can be re-scored with more seeds.
     """
     t0 = time.perf_counter()
     base = base or GripperDesign()
@@ -201,7 +205,7 @@ def search(settings: SearchSettings, out_dir: str | Path, runner: Runner, base: 
     history = evaluations_of(study)[:total]
     result = SearchResult.build(settings, base, names, history, runner.description, time.perf_counter() - t0)
     if cross_check_engine and result.chosen is not None:
-        result = replace(result, cross=cross_check(result, runner))
+        result = replace(result, cross=cross_check(result, runner, holdout_seeds))
     return result
 
 
