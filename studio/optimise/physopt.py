@@ -226,11 +226,13 @@ def format_search(result: SearchResult) -> str:
         lines.append(f"  {label:18s} hold {e.held}/{e.trials} = {e.hold_rate:.1%} (Wilson 95 % {lo:.1%} to "
                      f"{hi:.1%}), Q {e.quality:.3g}, {e.mass_g:.0f} g, closes in {e.closing_time_s:.2f} s, "
                      f"fits {e.aperture_mm:.0f} mm")
-    if any(k.endswith(HELD_OUT) for k in result.cross):
+    held = [e for k, e in result.cross.items() if k.endswith(HELD_OUT)]
+    if held:
         b = s.budget
-        last = b.first_seed + b.seeds - 1
-        lines.append(f"  ({HELD_OUT}: planner seeds after the search's {b.first_seed}-{last}: new grasps and trial "
-                     "seeds; the search's best is biased upward, this score is not)")
+        first = b.first_seed + b.seeds
+        last = first + held[0].trials // (len(b.objects) * b.per_object) - 1
+        lines.append(f"  ({HELD_OUT}: planner seeds {first}-{last}, which the search never used: new grasps and "
+                     "trial seeds; the search's best is biased upward, this score is not)")
     lines.append("  (trials the planner could not plan or the simulator refused to start count as not held)")
     return "\n".join(lines)
 
