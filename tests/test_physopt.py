@@ -189,3 +189,31 @@ def test_held_out_seeds_are_the_seeds_after_the_searchs_own():
     assert later.to_dict()["first_seed"] == 1 and "first_seed" not in PhysicsBudget.of(OBJECT).to_dict()
     with pytest.raises(OptimiseError, match="first_seed=-1"):
         PhysicsBudget.of(OBJECT, first_seed=-1)
+
+
+@pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning")  # PartialFixedSampler
+def test_a_design_proposed_again_reuses_its_evaluation_and_is_not_simulated(tmp_path, monkeypatch):
+    """Once NSGA-II has converged it proposes designs it has evaluated; those are copied, not re-simulated."""
+    import optuna
+
+    import studio.optimise.search as search_mod
+
+    out = tmp_path / "run"
+    with InProcessRunner() as runner:
+        search(_settings(generations=1), out, runner, cross_check_engine=False)
+        again = open_study(_settings(generations=2), out, GripperDesign()).trials[1].params
+        monkeypatch.setattr(search_mod, "_sampler", lambda settings, number: optuna.samplers.PartialFixedSampler(
+            again, optuna.samplers.RandomSampler(seed=number)))
+        mapped: list[object] = []
+        real_map = runner.map
+        monkeypatch.setattr(runner, "map", lambda fn, items, **kw: (mapped.extend(items), real_map(fn, items, **kw))[1])
+        result = search(_settings(generations=2), out, runner, cross_check_engine=False)
+    assert mapped == []  # the four proposals of generation 2 are all trial 1's design: nothing simulated
+    rows = list(csv.DictReader(io.StringIO(result.history_csv())))
+    assert len(rows) == 8 and result.distinct_designs == 4
+    strip = ("trial", "generation", "on_front")
+    for row in rows[4:]:
+        assert {k: v for k, v in row.items() if k not in strip} == {k: v for k, v in rows[1].items() if k not in strip}
+    study = open_study(_settings(generations=2), out, GripperDesign())
+    assert [t.user_attrs.get(search_mod.REUSED_FROM) for t in study.trials] == [None] * 4 + [1] * 4
+    assert all(result.history[i].sim_s == 0.0 for i in range(4, 8)) and result.history[1].sim_s > 0

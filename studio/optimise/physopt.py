@@ -84,6 +84,11 @@ class SearchResult:
         front = front_of(history, settings.objectives)
         return cls(settings, base, tuple(names), tuple(history), front, choose(history, front), runner, seconds)
 
+    @property
+    def distinct_designs(self) -> int:
+        """How many different designs were evaluated (NSGA-II may propose one again; it is not re-simulated)."""
+        return len({tuple(sorted(ev.values.items())) for ev in self.history})
+
     def design(self, index: int) -> GripperDesign:
         """The design of evaluation `index` (its values on top of the base)."""
         return self.base.replace(**dict(self.history[index].values))
@@ -142,6 +147,7 @@ class SearchResult:
             else "the feasible trial with the highest hold rate (ties: higher Q, lower mass, earlier trial)",
             "values": dict(self.history[self.chosen].values), **_summary(self.history[self.chosen])}
         return {"settings": self.settings.to_dict(), "num_evaluations": len(self.history),
+                "distinct_designs": self.distinct_designs,
                 "num_feasible": sum(ev.feasible for ev in self.history), "front": list(self.front),
                 "chosen": chosen, "paper_links_mm": dict(PAPER_LENGTHS_MM),
                 "cross_check": {k: _summary(v) for k, v in self.cross.items()},
@@ -217,6 +223,10 @@ def format_search(result: SearchResult) -> str:
              f"{s.population}), {sum(e.feasible for e in result.history)} feasible, {len(result.front)} on the "
              f"front; {s.budget.num_trials} lift trials each on {s.budget.engine}; {result.seconds:.1f} s on "
              f"{result.runner}"]
+    repeats = len(result.history) - result.distinct_designs
+    if repeats:
+        lines.append(f"  {result.distinct_designs} distinct designs: {repeats} proposals repeated an earlier design "
+                     "and reused its evaluation")
     if result.chosen is None:
         return "\n".join([*lines, "no feasible design: see history.csv for each candidate's reason"])
     ev = result.history[result.chosen]

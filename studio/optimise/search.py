@@ -222,13 +222,33 @@ def _task_progress(done_before: int, size: int, total: int, progress: Callable[[
     return on_task
 
 
+#: The user attribute of a trial whose design had been evaluated before: the number of the trial it copies.
+REUSED_FROM = "reused_from"
+
+
 def _evaluate_and_tell(study: optuna.Study, settings: SearchSettings, base: GripperDesign, names: Sequence[str],
                        pending: Sequence[FrozenTrial], runner: Runner, on_task: Callable[[int, int], None]) -> None:
-    """Evaluate a generation's asked trials in one map and tell them in trial order."""
-    points = [[t.params[n] for n in names] for t in pending]
-    evals = evaluate_designs(base, names, points, settings.budget, runner, progress=on_task)
-    for t, ev in zip(pending, evals, strict=True):
+    """Evaluate a generation's asked trials in one map and tell them in trial order.
+
+    An evaluation is deterministic, so a design that was evaluated before (an earlier told trial, or an
+    earlier trial of this generation with the same values) is not simulated again: its evaluation is
+    copied, with no time of its own. NSGA-II proposes such copies once its population has converged."""
+    keys = [tuple(float(t.params[n]) for n in names) for t in pending]
+    known: dict[tuple[float, ...], tuple[int, Evaluation]] = {}
+    for t in sorted(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)), key=lambda t: t.number):
+        known.setdefault(tuple(float(t.params[n]) for n in names),
+                         (t.number, Evaluation.from_dict(_unjson(t.user_attrs["evaluation"]))))
+    fresh = list(dict.fromkeys(k for k in keys if k not in known))
+    evals = evaluate_designs(base, names, [list(k) for k in fresh], settings.budget, runner,
+                             progress=on_task) if fresh else []
+    first = {k: (t.number, ev) for k, ev, t in zip(fresh, evals, (pending[keys.index(k)] for k in fresh),
+                                                   strict=True)}
+    for t, key in zip(pending, keys, strict=True):
+        source, ev = known.get(key) or first[key]
         trial = optuna.trial.Trial(study, t._trial_id)
+        if source != t.number:
+            ev = replace(ev, plan_s=0.0, sim_s=0.0, cpu_s=0.0)
+            trial.set_user_attr(REUSED_FROM, source)
         trial.set_user_attr("evaluation", finite_or_none(ev.to_dict()))
         with warnings.catch_warnings():  # a resumed trial may hold its (identical) constraints already
             warnings.simplefilter("ignore")
