@@ -168,6 +168,10 @@ def test_the_cli_writes_the_run_directory_and_cross_checks_the_chosen_design(tmp
     assert "--vary is for --objective hold or pareto" in capsys.readouterr().err
     assert main(["optimise", "--holdout-seeds", "2", "--workers", "0", "--out", str(out)]) == 2
     assert "--holdout-seeds is for --objective hold or pareto" in capsys.readouterr().err
+    assert main(["optimise", "--objective", "hold", "--holdout-seeds", "-1", "--workers", "0",
+                 "--out", str(tmp_path / "neg")]) == 2
+    err = capsys.readouterr().err
+    assert "holdout_seeds=-1 is not allowed" in err and len(err.strip().splitlines()) == 1
 
 
 def test_held_out_seeds_are_the_seeds_after_the_searchs_own():

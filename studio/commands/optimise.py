@@ -188,8 +188,6 @@ def _physics(args: argparse.Namespace) -> int:
     settings = SearchSettings(args.objective, budget, vary=args.vary or (), population=population,
                               generations=generations, seed=args.seed)
     holdout = (1 if args.quick else 3) if args.holdout_seeds is None else args.holdout_seeds
-    if holdout < 0:
-        raise OptimiseError(f"--holdout-seeds {holdout} is not allowed; allowed: >= 0")
     design = design_from_args(args)
     out = prepare_output_dir(args.out, "--out folder")
     with runner_from_args(args) as runner, progress_bar(f"NSGA-II {args.objective} ({runner.description})",

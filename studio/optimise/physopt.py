@@ -183,6 +183,13 @@ def _summary(ev: Evaluation) -> dict[str, Any]:
             "aperture_mm": ev.aperture_mm, "reason": ev.reason}
 
 
+def check_holdout_seeds(holdout_seeds: int) -> int:
+    """`holdout_seeds` (see `cross_check`), or an OptimiseError naming it and what is allowed."""
+    if holdout_seeds < 0:
+        raise OptimiseError(f"holdout_seeds={holdout_seeds} is not allowed; allowed: >= 0 (0: no held-out scores)")
+    return holdout_seeds
+
+
 def cross_check(result: SearchResult, runner: Runner, holdout_seeds: int = 0) -> dict[str, Evaluation]:
     """The chosen design in the other engine, the paper's design in both (the same objects and grasps).
 
@@ -190,10 +197,9 @@ def cross_check(result: SearchResult, runner: Runner, holdout_seeds: int = 0) ->
     seeds after the search's own (new grasps, new trial seeds) in the search's engine. The best of
     many noisy evaluations is biased upward (it was chosen for being high); the held-out score is not.
     """
+    check_holdout_seeds(holdout_seeds)
     if result.chosen is None:
         return {}
-    if holdout_seeds < 0:
-        raise OptimiseError(f"holdout_seeds={holdout_seeds} is not allowed; allowed: >= 0")
     budget: PhysicsBudget = result.settings.budget
     other = replace(budget, engine=budget.other_engine())
     chosen = result.history[result.chosen]

@@ -42,7 +42,7 @@ from studio.files import prepare_output_dir
 from studio.jsonable import finite_or_none
 from studio.optimise.objective import OptimiseError
 from studio.optimise.physics import CONSTRAINTS, Evaluation, PhysicsBudget, evaluate_designs
-from studio.optimise.physopt import OBJECTIVES, SearchResult, cross_check, format_search
+from studio.optimise.physopt import OBJECTIVES, SearchResult, check_holdout_seeds, cross_check, format_search
 
 __all__ = ["JOURNAL", "QuickRun", "SearchResult", "SearchSettings", "budget_for", "format_search", "open_study",
            "search"]
@@ -188,6 +188,7 @@ def search(settings: SearchSettings, out_dir: str | Path, runner: Runner, base: 
             settings, so a finished run can be re-scored with more seeds.
     """
     t0 = time.perf_counter()
+    check_holdout_seeds(holdout_seeds)  # before the run, not after it
     base = base or GripperDesign()
     out = prepare_output_dir(out_dir, "--out folder")
     study = open_study(settings, out, base)
@@ -233,18 +234,24 @@ def _evaluate_and_tell(study: optuna.Study, settings: SearchSettings, base: Grip
     An evaluation is deterministic, so a design that was evaluated before (an earlier told trial, or an
     earlier trial of this generation with the same values) is not simulated again: its evaluation is
     copied, with no time of its own. NSGA-II proposes such copies once its population has converged."""
-    keys = [tuple(float(t.params[n]) for n in names) for t in pending]
-    known: dict[tuple[float, ...], tuple[int, Evaluation]] = {}
+
+    def key_of(t: FrozenTrial) -> tuple[float, ...]:
+        return tuple(float(t.params[n]) for n in names)
+
+    earlier: dict[tuple[float, ...], FrozenTrial] = {}
     for t in sorted(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)), key=lambda t: t.number):
-        known.setdefault(tuple(float(t.params[n]) for n in names),
-                         (t.number, Evaluation.from_dict(_unjson(t.user_attrs["evaluation"]))))
-    fresh = list(dict.fromkeys(k for k in keys if k not in known))
-    evals = evaluate_designs(base, names, [list(k) for k in fresh], settings.budget, runner,
-                             progress=on_task) if fresh else []
-    first = {k: (t.number, ev) for k, ev, t in zip(fresh, evals, (pending[keys.index(k)] for k in fresh),
-                                                   strict=True)}
+        earlier.setdefault(key_of(t), t)
+    keys = [key_of(t) for t in pending]
+    fresh = list(dict.fromkeys(k for k in keys if k not in earlier))
+    evaluated = dict(zip(fresh, evaluate_designs(base, names, [list(k) for k in fresh], settings.budget, runner,
+                                                 progress=on_task) if fresh else [], strict=True))
+    first_in_generation: dict[tuple[float, ...], int] = {}
     for t, key in zip(pending, keys, strict=True):
-        source, ev = known.get(key) or first[key]
+        if key in earlier:
+            source = earlier[key].number
+            ev = Evaluation.from_dict(_unjson(earlier[key].user_attrs["evaluation"]))
+        else:
+            source, ev = first_in_generation.setdefault(key, t.number), evaluated[key]
         trial = optuna.trial.Trial(study, t._trial_id)
         if source != t.number:
             ev = replace(ev, plan_s=0.0, sim_s=0.0, cpu_s=0.0)

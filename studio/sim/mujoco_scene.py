@@ -177,8 +177,8 @@ class MjScene:
         self._untouched_role = self._pair_link.copy()
         palm_geom = self._is_palm[self._geom_body]
         pair_palm = np.outer(on_object, palm_geom)
-        self._pair_palm = (pair_palm | pair_palm.T).ravel()  # object against palm or knuckle
-        self._pair_code = np.where(self._pair_link >= 0, self._pair_link, np.where(self._pair_palm, PALM_CODE, -1))
+        on_palm = (pair_palm | pair_palm.T).ravel()  # object against palm or knuckle
+        self._pair_code = np.where(self._pair_link >= 0, self._pair_link, np.where(on_palm, PALM_CODE, -1))
         self._gripper_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] not in (0, self._object_body)
                                and m.geom_contype[g] and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
 
