@@ -237,8 +237,8 @@ def _finish(name: str, solid: Manifold, link_T_print: np.ndarray, res: str, dims
     print_T_link = np.linalg.inv(link_T_print)
     solid = checked(apply(solid, print_T_link), name)
     mesh = to_trimesh(solid)
-    return Part(name=name, mesh=mesh, manifold=solid, volume_mm3=float(solid.volume()), genus=int(solid.genus()),
-                resolution=res, link_T_print=link_T_print, dims=dims)
+    return Part(name=name, mesh=mesh, volume_mm3=float(solid.volume()), genus=int(solid.genus()),
+                resolution=res, link_T_print=link_T_print, dims=dims, solid=solid)
 
 
 def spool_size(d: GripperDesign) -> tuple[float, float, float]:

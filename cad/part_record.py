@@ -18,12 +18,20 @@ class Part:
 
     name: str
     mesh: trimesh.Trimesh
-    manifold: Manifold
     volume_mm3: float
     genus: int
     resolution: str
     link_T_print: np.ndarray
     dims: dict[str, Any] = field(default_factory=dict)
+    #: The solid; a part that came from another process gets it from its mesh when first asked.
+    solid: Manifold | None = field(default=None, repr=False)
+
+    @property
+    def manifold(self) -> Manifold:
+        if self.solid is None:  # two threads may both build it: the same solid, one is kept
+            object.__setattr__(self, "solid", from_trimesh(self.mesh))
+        assert self.solid is not None
+        return self.solid
 
     def to_manifold(self) -> Manifold:
         return self.manifold
@@ -45,9 +53,10 @@ class Part:
 
     @classmethod
     def from_wire(cls, w: PartWire) -> Part:
-        """The part again, its solid rebuilt from its mesh (manifold3d's own vertices, so it is exact)."""
+        """The part again; its solid is rebuilt from its mesh (manifold3d's own vertices, so it is exact) when
+        first asked for (a part shown while a slider moves never needs it)."""
         mesh = trimesh.Trimesh(vertices=w.vertices, faces=w.faces, process=False)
-        return cls(name=w.name, mesh=mesh, manifold=from_trimesh(mesh), volume_mm3=w.volume_mm3, genus=w.genus,
+        return cls(name=w.name, mesh=mesh, volume_mm3=w.volume_mm3, genus=w.genus,
                    resolution=w.resolution, link_T_print=w.link_T_print, dims=w.dims)
 
 

@@ -3,11 +3,16 @@
 The only module besides the part builders that touches manifold3d directly. Circles get a segment
 count from the resolution ("draft" for live editing, "print" for files) and their radius, so small
 holes stay cheap and large arcs stay smooth.
+
+manifold3d computes on a oneTBB thread pool linked into its wheel. A process that already runs
+one per core (a CAD or simulation worker) gets it on one thread: `one_geometry_thread()`, called
+at import when GEOMETRY_THREADS_ENV is "1" (`studio.engine` sets it for every pool worker).
 """
 
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
 
 import manifold3d as m3d
@@ -18,6 +23,33 @@ from manifold3d import CrossSection, Manifold
 from studio.errors import GeometryError
 
 RESOLUTIONS: tuple[str, ...] = ("draft", "print")
+
+#: "1": this process computes solids on one thread (see `one_geometry_thread`).
+GEOMETRY_THREADS_ENV = "STUDIO_GEOMETRY_THREADS"
+
+
+def one_geometry_thread() -> None:
+    """Make manifold3d compute on the calling thread alone in this process from now on.
+
+    oneTBB sizes its thread pool once, from the CPUs the process may run on when it first
+    computes. Where every core is busy its helper threads win no time and cost CPU: on two CPUs
+    the six draft parts took 123 ms of CPU for 78 ms of wall time with the pool and 81 ms of both
+    on one thread (`python tests/bench/bench_cad.py --threads`). So the first computation runs
+    with this thread bound to one CPU, and the binding is restored at once. Call it before any
+    geometry is computed in the process; afterwards it changes nothing.
+    """
+    if not hasattr(os, "sched_setaffinity"):  # pragma: no cover - not Linux: the pool keeps its default
+        return
+    cpus = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(cpus)})
+    try:
+        Manifold.cube((1.0, 1.0, 1.0)).num_tri()
+    finally:
+        os.sched_setaffinity(0, cpus)
+
+
+if os.environ.get(GEOMETRY_THREADS_ENV) == "1":
+    one_geometry_thread()
 
 #: (target chord length [mm], min segments, max segments) of a full circle per resolution.
 _SEGMENTS: dict[str, tuple[float, int, int]] = {"draft": (3.0, 8, 24), "print": (0.35, 24, 160)}

@@ -10,8 +10,8 @@ that imports dask; it does so lazily, so the core runs without the optional `das
 * `ProcessPoolRunner` (the default): `concurrent.futures.ProcessPoolExecutor` with a
   `forkserver` (or `spawn`) context; never `fork`, because a forked child would inherit the
   parent's pybullet client, viser server threads and locks. Worker processes start with one
-  BLAS/OpenMP thread each (`WORKER_THREAD_ENV`, as Dask's nanny does for its workers), so that
-  N workers on N cores do not oversubscribe them with each worker's own BLAS thread pool.
+  BLAS/OpenMP thread and one geometry thread each (`WORKER_THREAD_ENV`, as Dask's nanny does for
+  its workers), so that N workers on N cores do not oversubscribe them with each worker's own pool.
 * `DaskRunner` (`scheduler="tcp://host:8786"`): `distributed.Client(address)` on an existing
   cluster; the cluster's workers need this package installed.
 """
@@ -41,7 +41,9 @@ R = TypeVar("R")
 Progress = Callable[[int, int], None]
 
 #: Environment of newly started worker processes (a value the user has set is kept).
-WORKER_THREAD_ENV: dict[str, str] = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+#: Also one thread for manifold3d's solids (cad.primitive.GEOMETRY_THREADS_ENV, read when cad is imported).
+WORKER_THREAD_ENV: dict[str, str] = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+                                     "STUDIO_GEOMETRY_THREADS": "1"}
 
 
 @contextmanager

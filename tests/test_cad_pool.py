@@ -25,6 +25,7 @@ def test_a_part_survives_the_trip_between_processes_exactly():
     part = build_part(GripperDesign(), "proximal", "draft")
     back = Part.from_wire(part.to_wire())
     assert np.array_equal(back.mesh.vertices, part.mesh.vertices) and np.array_equal(back.mesh.faces, part.mesh.faces)
+    assert back.solid is None  # not rebuilt until asked: a part shown while a slider moves never needs it
     # the solid is rebuilt from the mesh's float32 vertices: its volume agrees to float32 precision
     assert back.manifold.volume() == pytest.approx(part.manifold.volume(), rel=1e-6)
     assert back.volume_mm3 == part.volume_mm3

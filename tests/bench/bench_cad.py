@@ -3,12 +3,20 @@
 Run: `python tests/bench/bench_cad.py [--rounds N]`. A script, not a test (pytest does not collect it).
 Targets (issue 3, this 2-core machine): all parts at draft <= 50 ms, one-part change <= 15 ms,
 print resolution <= 500 ms.
+
+`--threads` instead builds every part at draft in two fresh processes, one with manifold3d's
+default thread pool and one with `STUDIO_GEOMETRY_THREADS=1` (what pool workers get), and prints
+the median wall and CPU time of each part in both, and their ratios, in one run.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
+import subprocess
+import sys
 import time
 
 from cad.part import PART_NAMES, build_parts, clear_cache
@@ -23,10 +31,54 @@ def _median_ms(samples: list[float]) -> float:
     return 1e3 * statistics.median(samples)
 
 
+def _part_times(rounds: int) -> dict[str, tuple[float, float]]:
+    """(median wall, median CPU of the whole process) [ms] of each part's draft build in this process."""
+    from cad.part import BUILDERS
+
+    design = GripperDesign()
+    out = {}
+    for name in PART_NAMES:
+        BUILDERS[name](design, "draft")  # warm-up
+        wall, cpu = [], []
+        for _ in range(rounds):
+            t0, c0 = time.perf_counter(), time.process_time()
+            BUILDERS[name](design, "draft")
+            wall.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
+        out[name] = (_median_ms(wall), _median_ms(cpu))
+    return out
+
+
+def _threads(rounds: int) -> int:
+    runs = {}
+    for label, value in (("default pool", "0"), ("one thread", "1")):
+        env = {**os.environ, "STUDIO_GEOMETRY_THREADS": value}
+        done = subprocess.run([sys.executable, __file__, "--child", str(rounds)], env=env, check=True,
+                              capture_output=True, text=True)
+        runs[label] = json.loads(done.stdout.strip().splitlines()[-1])
+    print(f"draft part builds, {rounds} rounds each, median wall / CPU ms ({os.cpu_count()} CPUs)")
+    print(f"  {'part':10s} {'default pool':>18s} {'one thread':>18s}   wall ratio  CPU ratio")
+    for name in PART_NAMES:
+        (w0, c0), (w1, c1) = runs["default pool"][name], runs["one thread"][name]
+        print(f"  {name:10s} {w0:8.1f} / {c0:7.1f} {w1:8.1f} / {c1:7.1f}   {w1 / w0:9.2f}  {c1 / c0:9.2f}")
+    tot = {k: [sum(v[n][i] for n in PART_NAMES) for i in (0, 1)] for k, v in runs.items()}
+    print(f"  {'all parts':10s} {tot['default pool'][0]:8.1f} / {tot['default pool'][1]:7.1f} "
+          f"{tot['one thread'][0]:8.1f} / {tot['one thread'][1]:7.1f}   "
+          f"{tot['one thread'][0] / tot['default pool'][0]:9.2f}  {tot['one thread'][1] / tot['default pool'][1]:9.2f}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=9)
+    parser.add_argument("--threads", action="store_true", help="default thread pool against one thread")
+    parser.add_argument("--child", type=int, default=0, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.child:
+        print(json.dumps(_part_times(args.child)))
+        return 0
+    if args.threads:
+        return _threads(args.rounds)
     design = GripperDesign()
     build_parts(design, "draft")  # import and first-call warm-up
     results: dict[str, list[float]] = {"draft": [], "print": [], **{f: [] for f, _, _ in ONE_SLIDER}}

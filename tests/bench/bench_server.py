@@ -10,6 +10,9 @@ being flushed (target p95 <= 100 ms alone).
 With --others N, N more tabs (in a child process, so their decoding does not share this process's
 interpreter) drag the same slider at --hz events per second, open loop, for as long as the measured
 client runs; the figure to watch is the measured client's p95 (target <= 250 ms for 10 others).
+It also prints the CPU time the server's processes (this one and its CAD workers, not the other
+tabs' process) spent per rebuild over the drag: on a shared machine, time taken by neighbours
+moves the latencies but not that figure.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import multiprocessing
+import os
 import sys
 import tempfile
 import time
@@ -128,6 +132,30 @@ def _drag_open_loop(client: HeadlessClient, uuid: str, events: int, interval: fl
     return latencies, missed
 
 
+def _tree_cpu_s(root: int, skip: int | None) -> float:
+    """CPU seconds (user + system) of process `root` and its descendants, less the subtree of `skip`
+    (the other tabs' process): the server's own cost, which a busy neighbour's stolen time does not inflate."""
+    stats: dict[int, tuple[int, float]] = {}
+    tick = os.sysconf("SC_CLK_TCK")
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        stats[int(entry)] = (int(fields[1]), (int(fields[11]) + int(fields[12])) / tick)
+    keep, todo = set(), [root]
+    while todo:
+        pid = todo.pop()
+        if pid == skip or pid in keep:
+            continue
+        keep.add(pid)
+        todo.extend(child for child, (ppid, _) in stats.items() if ppid == pid)
+    return sum(stats[pid][1] for pid in keep if pid in stats)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--events", type=int, default=200)
@@ -165,10 +193,13 @@ def main() -> None:
                         raise SystemExit("the other tabs did not start rebuilding within 600 s")
                     time.sleep(0.1)
             rebuilds_before = sum(t.stats.draft_rebuilds for t in app.tabs.values())
+            skip = others.pid if others is not None else None
+            cpu_before = _tree_cpu_s(os.getpid(), skip)
             t_start = time.perf_counter()
             rt, missed = _drag_open_loop(client, uuid, args.events, args.interval, tab)
-            rebuild_hz = (sum(t.stats.draft_rebuilds for t in app.tabs.values()) - rebuilds_before) / (
-                time.perf_counter() - t_start)
+            rebuilds = sum(t.stats.draft_rebuilds for t in app.tabs.values()) - rebuilds_before
+            rebuild_hz = rebuilds / (time.perf_counter() - t_start)
+            cpu_per_rebuild_ms = 1e3 * (_tree_cpu_s(os.getpid(), skip) - cpu_before) / max(rebuilds, 1)
             if others is not None:
                 others.terminate()
             tab.worker.wait_idle()
@@ -179,7 +210,8 @@ def main() -> None:
             print(f"slider events: {args.events}, every {args.interval * 1000:.0f} ms, draft resolution; "
                   f"{args.others} other tab(s) dragging at {args.hz:g} Hz; {app.config.gate.slots} parallel job(s); "
                   f"{args.cad_processes} CAD process(es); "
-                  f"all tabs together rebuilt {rebuild_hz:.1f} times a second")
+                  f"all tabs together rebuilt {rebuild_hz:.1f} times a second, "
+                  f"{cpu_per_rebuild_ms:.1f} ms of the server's CPU (its processes) per rebuild")
             print(f"server-side event -> mesh update sent: p50 {np.percentile(server, 50):.1f} ms, "
                   f"p95 {np.percentile(server, 95):.1f} ms, max {server.max():.1f} ms (n={len(server)})")
             print(f"client-seen event sent -> first mesh showing it (or a later value): "
