@@ -9,6 +9,7 @@ import threading
 
 import pytest
 
+from cad.primitive import GEOMETRY_THREADS_ENV
 from studio.engine import EngineError
 from studio.pipe_workers import PipeWorkers
 
@@ -18,7 +19,7 @@ def square_with_pid(x: int) -> tuple[int, int]:
 
 
 def geometry_env(_: int) -> str | None:
-    return os.environ.get("STUDIO_GEOMETRY_THREADS")
+    return os.environ.get(GEOMETRY_THREADS_ENV)  # studio.engine.WORKER_THREAD_ENV spells it out: they must agree
 
 
 def die_on_three(x: int) -> int:
@@ -102,7 +103,7 @@ print(before, len(os.listdir('/proc/self/task')))
                     reason="needs Linux's /proc and two CPUs")
 def test_with_the_variable_set_no_thread_is_started_for_the_solids():
     def threads(value: str) -> tuple[int, int]:
-        env = {**os.environ, "STUDIO_GEOMETRY_THREADS": value, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+        env = {**os.environ, GEOMETRY_THREADS_ENV: value, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
         done = subprocess.run([sys.executable, "-c", _THREADS_AFTER_GEOMETRY], env=env, capture_output=True,
                               text=True, check=True)
         before, after = map(int, done.stdout.split()[-2:])

@@ -175,7 +175,6 @@ def _num(v: float) -> str:
     return "" if not math.isfinite(float(v)) else repr(round(float(v), 6))
 
 
-
 def _summary(ev: Evaluation) -> dict[str, Any]:
     lo, hi = ev.hold_interval
     return {"feasible": ev.feasible, "hold_rate": ev.hold_rate, "hold_wilson95": [lo, hi], "held": ev.held,

@@ -141,7 +141,6 @@ def _told_values(settings: SearchSettings, ev: Evaluation) -> list[float]:
     return out
 
 
-
 def _unjson(x: Any) -> Any:
     if x is None:
         return math.nan

@@ -191,7 +191,6 @@ def tornado_png(table: SensitivityTable, metric: str, top: int = 20) -> bytes:
     return buf.getvalue()
 
 
-
 def save_table(table: SensitivityTable, out_dir: str | Path, *, plots: bool = True) -> dict[str, Path]:
     """sensitivity.csv, sensitivity.json and (with plots) tornado_<metric>.png for every metric."""
     out = Path(out_dir)
