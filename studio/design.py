@@ -313,7 +313,8 @@ def _check_cross_field_rules(d: GripperDesign) -> None:
     if d.coupled_pass_radius_mm >= d.proximal_pulley_radius_mm:
         raise DesignError(
             f"coupled_pass_radius_mm={d.coupled_pass_radius_mm:g} must be below proximal_pulley_radius_mm="
-            f"{d.proximal_pulley_radius_mm:g} (paper eq. 4: r1¹ - r1² > 0 or the distal never closes)",
+            f"{d.proximal_pulley_radius_mm:g} (paper eq. 4: r1¹ - r1² > 0 or the distal never closes); "
+            f"allowed: < {d.proximal_pulley_radius_mm:g}",
             "coupled_pass_radius_mm",
         )
 

@@ -1,24 +1,42 @@
-"""The Grasps tab plans on objects laid down as the top trial lays them (the lying PET bottle), and runs one."""
+"""The Grasps tab plans on objects laid down as the top trial lays them (the lying PET bottle), and runs
+the grasp that wraps it with all four links (the design of examples/wrap_lying_bottle.toml, set on
+the sliders)."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 from studio_tabs import first_tab, plan_in_tab
 
+from studio.design import FIELD_SPECS, load_design
+from studio.server.panels import panel_label
 from studio.sim.outcome import OUTCOME_CLASSES
 
+WRAP = load_design(Path(__file__).resolve().parents[1] / "examples" / "wrap_lying_bottle.toml")
+#: in this order: the thicker link first, so that the 12 mm pulley fits when it is set
+WRAP_FIELDS = ("link_thickness_mm", "proximal_pulley_radius_mm", "distal_pulley_radius_mm", "distal_open_stop_deg")
+#: the browser plans with seed 0; 43 grasps per object (the paper's pool shared over the library)
+#: hold one that touches with four links
+PER_OBJECT = 43
 
-def test_the_lying_pet_bottle_is_planned_in_the_browser_and_its_most_wrapping_grasp_replays(app, client):
+
+def test_the_lying_pet_bottle_is_planned_in_the_browser_and_its_four_link_grasp_replays(app, client):
     tab = first_tab(app)
+    for name in WRAP_FIELDS:
+        client.set_value(panel_label(FIELD_SPECS[name]), getattr(WRAP, name))
+        client.wait_for(lambda name=name: getattr(tab.session.design, name) == getattr(WRAP, name), timeout=60)
+    assert tab.session.design == WRAP
     client.set_value("Lay elongated objects down", True)
     client.wait_for(lambda: tab.grasps.lying.value is True)
-    pool = plan_in_tab(client, tab, "pet_bottle_500ml_empty", 6)
+    pool = plan_in_tab(client, tab, "pet_bottle_500ml_empty", PER_OBJECT)
     assert pool is not None and len(pool) >= 1
     assert pool.metadata["object_poses"]["pet_bottle_500ml_empty"] == "on_side"
     # lying along the joint axes: the bottle's 205 mm length runs along the object frame's y
     ext = np.ptp(tab.session.grasp_view(0).object_mesh.vertices, axis=0)
     assert ext[1] > 180.0 and ext[2] < 80.0
     links = [int(n) for n in pool.num_contacts]
+    assert max(links) == 4, links
     k = int(np.argmax(links)) + 1
     if k > 1:
         client.set_value("Grasp", k)
@@ -30,3 +48,4 @@ def test_the_lying_pet_bottle_is_planned_in_the_browser_and_its_most_wrapping_gr
     traj = tab.session.last_trajectory
     assert traj.metadata["grasp"]["index"] == k - 1 and traj.metadata["grasp"]["object"] == "pet_bottle_500ml_empty"
     assert traj.outcome in OUTCOME_CLASSES and tab.session.replay is not None
+    assert np.isfinite(traj.first_contact_t_s).all(), traj.first_contact_t_s  # all four links touch

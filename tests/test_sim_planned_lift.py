@@ -1,13 +1,16 @@
-"""A planned grasp of the lying PET bottle runs as a lift trial from its planned pose and gets a verdict."""
+"""A planned grasp of the lying PET bottle touching with all four links runs as a lift trial from its
+planned pose, touches with all four links in the physics too, and gets a verdict."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from objects.library import get_object
-from studio.design import GripperDesign
+from studio.design import GripperDesign, load_design
 from studio.grasp.pool import build_pool
 from studio.sim.grasp_start import GraspStart
 from studio.sim.outcome import OUTCOME_CLASSES
@@ -15,8 +18,10 @@ from studio.sim.trial import run_trial
 
 pytest.importorskip("cad.urdf", reason="the gripper URDF generator (cad.urdf) has not landed yet")
 
-#: A small pool of the lying bottle in which the planner finds a grasp touching with three links (seed 3).
-PER_OBJECT, SEED = 6, 3
+#: The design that wraps the lying bottle (a pulley ratio of 3.2, the distal opening past straight)
+WRAP = Path(__file__).resolve().parents[1] / "examples" / "wrap_lying_bottle.toml"
+#: A small pool of the lying bottle in which the planner finds a grasp touching with four links (seed 2).
+PER_OBJECT, SEED = 6, 2
 
 
 def _T(p: np.ndarray, wxyz: np.ndarray) -> np.ndarray:
@@ -26,17 +31,21 @@ def _T(p: np.ndarray, wxyz: np.ndarray) -> np.ndarray:
     return T
 
 
-def test_the_lying_bottles_most_wrapping_planned_grasp_lifts_from_its_planned_pose(tmp_path):
+def test_the_default_design_plans_no_four_link_grasp_of_the_lying_bottle_in_the_same_pool():
     lying = get_object("pet_bottle_500ml_empty").laid_on_side()
     pool = build_pool(GripperDesign(), [lying], per_object=PER_OBJECT, seed=SEED)
+    assert int(np.max(pool.num_contacts)) < 4  # what the wrap design's ratio and distal stop change
+
+
+def test_the_lying_bottles_four_link_planned_grasp_lifts_from_its_planned_pose(tmp_path):
+    lying = get_object("pet_bottle_500ml_empty").laid_on_side()
+    pool = build_pool(load_design(WRAP), [lying], per_object=PER_OBJECT, seed=SEED)
     path = pool.save(tmp_path / "pet.npz")
     starts = [GraspStart.from_pool(pool, k, source=str(path)) for k in range(len(pool))]
     best = max(starts, key=lambda s: len(s.planned_links))
-    # no planned grasp of the lying bottle touches with all four links at the default design
-    # (docs/known-gaps.md); the most wrapping one touches with three
-    assert len(best.planned_links) >= 3, [s.planned_links for s in starts]
+    assert len(best.planned_links) == 4, [s.planned_links for s in starts]
     design = best.planned_design()
-    assert design is not None
+    assert design == load_design(WRAP)
     traj = run_trial(design, best.obj(), "lift", start=best)
     assert traj.outcome in OUTCOME_CLASSES
     assert traj.metadata["verdict"]["outcome"] == traj.outcome
@@ -47,5 +56,5 @@ def test_the_lying_bottles_most_wrapping_planned_grasp_lifts_from_its_planned_po
     planned = best.object_T_gripper_mm
     assert np.linalg.norm(o_T_palm[:3, 3] * 1e3 - planned[:3, 3]) < 1.0
     assert np.degrees(Rotation.from_matrix(planned[:3, :3].T @ o_T_palm[:3, :3]).magnitude()) < 1.0
-    if traj.outcome != "missed":
-        assert np.isfinite(traj.first_contact_t_s).any()
+    # the physics touches the bottle with all four links too (docs/verdicts.md)
+    assert np.isfinite(traj.first_contact_t_s).all(), traj.first_contact_t_s
