@@ -1,6 +1,6 @@
 """The Grasps tab plans on objects laid down as the top trial lays them (the lying PET bottle), and runs
-the grasp that wraps it with all four links (the design of examples/wrap_lying_bottle.toml, set on
-the sliders)."""
+the grasp that wraps it from the top with all four links and carries it (the design of
+examples/wrap_lying_bottle.toml, set on the sliders)."""
 
 from __future__ import annotations
 
@@ -15,13 +15,14 @@ from studio.sim.outcome import OUTCOME_CLASSES
 
 WRAP = load_design(Path(__file__).resolve().parents[1] / "examples" / "wrap_lying_bottle.toml")
 #: in this order: the thicker link first, so that the 12 mm pulley fits when it is set
-WRAP_FIELDS = ("link_thickness_mm", "proximal_pulley_radius_mm", "distal_pulley_radius_mm", "distal_open_stop_deg")
-#: the browser plans with seed 0; 43 grasps per object (the paper's pool shared over the library)
-#: hold one that touches with four links
-PER_OBJECT = 43
+WRAP_FIELDS = ("link_thickness_mm", "proximal_pulley_radius_mm", "distal_pulley_radius_mm", "distal_open_stop_deg",
+               "proximal_length_mm", "distal_length_mm")
+#: the browser plans with seed 0; 100 grasps (the slider's most) hold two that touch with four
+#: links, one of them from the top
+PER_OBJECT = 100
 
 
-def test_the_lying_pet_bottle_is_planned_in_the_browser_and_its_four_link_grasp_replays(app, client):
+def test_the_lying_pet_bottle_is_planned_in_the_browser_and_its_four_link_top_grasp_carries_it_and_replays(app, client):
     tab = first_tab(app)
     for name in WRAP_FIELDS:
         client.set_value(panel_label(FIELD_SPECS[name]), getattr(WRAP, name))
@@ -35,9 +36,10 @@ def test_the_lying_pet_bottle_is_planned_in_the_browser_and_its_four_link_grasp_
     # lying along the joint axes: the bottle's 205 mm length runs along the object frame's y
     ext = np.ptp(tab.session.grasp_view(0).object_mesh.vertices, axis=0)
     assert ext[1] > 180.0 and ext[2] < 80.0
-    links = [int(n) for n in pool.num_contacts]
-    assert max(links) == 4, links
-    k = int(np.argmax(links)) + 1
+    # the four-link grasp from the top: the fingers point down the world's z
+    top = [i for i in range(len(pool)) if pool.num_contacts[i] == 4 and pool.object_T_gripper[i][2, 2] < -0.9]
+    assert len(top) == 1, [int(n) for n in pool.num_contacts]
+    k = top[0] + 1
     if k > 1:
         client.set_value("Grasp", k)
         client.wait_for(lambda: f"Grasp {k} of {len(pool)}" in tab.grasps.grasp_info.content, timeout=60)
@@ -49,3 +51,6 @@ def test_the_lying_pet_bottle_is_planned_in_the_browser_and_its_four_link_grasp_
     assert traj.metadata["grasp"]["index"] == k - 1 and traj.metadata["grasp"]["object"] == "pet_bottle_500ml_empty"
     assert traj.outcome in OUTCOME_CLASSES and tab.session.replay is not None
     assert np.isfinite(traj.first_contact_t_s).all(), traj.first_contact_t_s  # all four links touch
+    assert traj.outcome in ("held", "pulled_in"), (traj.outcome, traj.reason)  # and carry the bottle
+    # the readout numbers the grasp as the Grasps tab does (from 1), with the pool's index for the CLI
+    assert f"*from planned grasp {k}* (pool index {k - 1};" in tab.grasps.grasp_outcome.content

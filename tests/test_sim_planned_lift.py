@@ -22,6 +22,8 @@ pytest.importorskip("cad.urdf", reason="the gripper URDF generator (cad.urdf) ha
 WRAP = Path(__file__).resolve().parents[1] / "examples" / "wrap_lying_bottle.toml"
 #: A small pool of the lying bottle in which the planner finds a grasp touching with four links (seed 2).
 PER_OBJECT, SEED = 6, 2
+#: The pool of docs/verdicts.md: 200 grasps at seed 0, four of them touching with four links
+CARRIED_POOL = 200
 
 
 def _T(p: np.ndarray, wxyz: np.ndarray) -> np.ndarray:
@@ -58,3 +60,16 @@ def test_the_lying_bottles_four_link_planned_grasp_lifts_from_its_planned_pose(t
     assert np.degrees(Rotation.from_matrix(planned[:3, :3].T @ o_T_palm[:3, :3]).magnitude()) < 1.0
     # the physics touches the bottle with all four links too (docs/verdicts.md)
     assert np.isfinite(traj.first_contact_t_s).all(), traj.first_contact_t_s
+
+
+def test_the_wrap_designs_four_link_grasp_from_the_top_carries_the_lying_bottle():
+    lying = get_object("pet_bottle_500ml_empty").laid_on_side()
+    design = load_design(WRAP)
+    pool = build_pool(design, [lying], per_object=CARRIED_POOL, seed=0)
+    starts = [GraspStart.from_pool(pool, k) for k in range(len(pool)) if int(pool.num_contacts[k]) == 4]
+    # from the top: the fingers point down the world's z (the object lies as the top trial lays it)
+    top = [s for s in starts if s.object_T_gripper_mm[2, 2] < -0.9]
+    assert len(starts) >= 2 and len(top) == 1, [s.object_T_gripper_mm[:3, 2] for s in starts]
+    traj = run_trial(design, top[0].obj(), "lift", start=top[0])
+    assert traj.outcome in ("held", "pulled_in"), (traj.outcome, traj.reason)
+    assert traj.metrics["lifted_mm"] > 90.0 and np.isfinite(traj.first_contact_t_s).all()

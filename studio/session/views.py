@@ -96,8 +96,9 @@ def format_outcome(traj: Trajectory) -> str:
     if check:
         decided += "\n\n*checked at half the time step:* " + " / ".join(check.get("outcomes", []))
     grasp = meta.get("grasp")
-    start = (f"\n\n*from planned grasp {grasp['index']}* (planner: {', '.join(grasp['planned_links'])})"
-             if grasp else "")
+    # the Grasps tab counts grasps from 1; the pool (and `--grasp POOL.npz:K`) from 0
+    start = (f"\n\n*from planned grasp {grasp['index'] + 1}* (pool index {grasp['index']}; planner: "
+             f"{', '.join(grasp['planned_links'])})" if grasp else "")
     metrics = ", ".join(f"{k} {v:.3g}" for k, v in traj.metrics.items()
                         if isinstance(v, int | float) and k not in numbers)
     return (f"{head}\n\n{traj.reason}{decided}{start}" + (f"\n\n<small>{metrics}</small>" if metrics else "")
