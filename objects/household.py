@@ -183,6 +183,12 @@ class HouseholdObject:
                               "tag 'cylindrical', 'box' or 'bottle'")
         if self.pose != "upright":
             raise ObjectError(f"{self.name} already lies on its side")
+        return self._on_side
+
+    @cached_property
+    def _on_side(self) -> HouseholdObject:
+        """The object laid on its side, made once: a trial from a lying pool's grasp asks for it again,
+        and the simulation's per-object caches (its placed hulls) then find the same object."""
         return self.transformed(self._side_transform(), pose="on_side", long_axis=(0.0, 1.0, 0.0))
 
     def _side_transform(self) -> np.ndarray:

@@ -401,3 +401,10 @@ def test_the_package_re_exports_the_registry_and_the_importer():
 
     assert objects.get_object is get_object and objects.list_objects is list_objects
     assert callable(objects.import_mesh) and objects.HouseholdObject is HouseholdObject
+
+
+def test_an_object_is_laid_on_its_side_once():
+    """The lying copy is made once per object, so a lying pool's trials find the simulation's hulls cached."""
+    bottle = get_object("pet_bottle_500ml_empty")
+    assert bottle.laid_on_side() is bottle.laid_on_side()
+    assert bottle.laid_on_side().pose == "on_side" and bottle.pose == "upright"

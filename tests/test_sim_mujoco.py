@@ -215,3 +215,44 @@ def test_a_diverged_mujoco_trial_is_the_verdict_diverged(monkeypatch):
     monkeypatch.setattr(mujoco_scene, "MAX_JOINT_SPEED_RAD_S", 0.5)  # any closing finger now "diverges"
     traj = run_trial(DESIGN, get_object("tennis_ball"), "lift", engine="mujoco")
     assert traj.outcome == "diverged" and "rad/s" in traj.reason
+
+
+def _contact_sums_one_by_one(scene):
+    """The per-link sums of `MjScene.contact_forces` written as a loop over the contacts, in contact order."""
+    from studio.sim.mujoco_scene import PALM_CODE
+
+    contact = scene.data.contact
+    code = scene._pair_code[contact.geom @ scene._pair_key]
+    per, mom, palm = [0.0] * 4, [[0.0, 0.0, 0.0] for _ in range(4)], []
+    for k in range(scene.data.ncon):
+        if code[k] < 0:
+            continue
+        f = float(scene._normal_forces(contact, np.array([k]))[0])
+        if code[k] == PALM_CODE:
+            palm.append(f)
+            continue
+        per[code[k]] += f
+        for c in range(3):
+            mom[code[k]][c] += float(contact.pos[k][c]) * f
+    point = np.full((4, 3), np.nan)
+    for r in range(4):
+        if per[r] > 0:
+            point[r] = np.divide(mom[r], per[r])
+    return np.reshape(per, (2, 2)), point.reshape(2, 2, 3), float(np.sum(palm)) if palm else 0.0
+
+
+def test_contact_sums_are_the_additions_of_a_loop_over_the_contacts():
+    """Closed on a tennis ball (a dozen contacts and more), the vectorised sums equal a plain loop's, bit for bit."""
+    from studio.sim.mujoco_scene import MjScene
+
+    scene = MjScene(DESIGN, get_object("tennis_ball"), seed=1)
+    scene.set_motor(1.0)
+    checked = 0
+    for _ in range(12):
+        scene.run(0.1)
+        force, point, palm = scene.contact_forces()
+        ref_force, ref_point, ref_palm = _contact_sums_one_by_one(scene)
+        assert np.array_equal(force, ref_force) and np.array_equal(point, ref_point, equal_nan=True)
+        assert palm == ref_palm
+        checked += int((force > 0).sum() > 0)
+    assert checked >= 6 and scene.data.ncon >= 4, (checked, scene.data.ncon)
