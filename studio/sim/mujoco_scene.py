@@ -301,9 +301,9 @@ class MjScene:
     def contact_forces(self) -> tuple[np.ndarray, np.ndarray, float]:
         """Summed normal force per finger link, force-weighted contact point, palm+knuckle force.
 
-        Computed once per physics step (the lift's stop test and the recorder both ask). The sums
-        run in contact order (`np.bincount` adds its weights in input order), so they are the
-        additions a loop over the contacts would make, in as many numpy calls whatever the count."""
+        Computed once per physics step (the lift's stop test and the recorder both ask). The few
+        contacts that count are summed in a Python loop, in contact order: a numpy call costs more
+        than the handful of additions it would vectorise, and the sums are the same as `np.bincount`'s."""
         if self._forces_at == self.steps and self._forces is not None:
             return self._forces
         force = np.zeros((2, 2))
@@ -314,18 +314,28 @@ class MjScene:
             code = self._pair_code[contact.geom @ self._pair_key]  # per contact: its link 0..3, 4 palm, −1 neither
             idx = np.flatnonzero(code >= 0)
             if len(idx):
-                fn = self._normal_forces(contact, idx)
-                roles = code[idx]
-                on_link = roles != PALM_CODE
-                r, f = roles[on_link], fn[on_link]
-                per = np.bincount(r, weights=f, minlength=4)
-                pos = contact.pos[idx[on_link]]
-                mom = np.stack([np.bincount(r, weights=pos[:, c] * f, minlength=4) for c in range(3)], axis=1)
-                force[:] = per.reshape(2, 2)
-                pressed = per > 0
-                point.reshape(4, 3)[pressed] = mom[pressed] / per[pressed, None]
-                if not on_link.all():
-                    palm = float(np.sum(fn[~on_link]))  # numpy's summation, as before
+                fn = self._normal_forces(contact, idx).tolist()
+                roles = code[idx].tolist()
+                pos = contact.pos[idx].tolist()
+                per = [0.0] * 4
+                mom = [[0.0, 0.0, 0.0] for _ in range(4)]
+                on_palm = []
+                for r, f, p in zip(roles, fn, pos, strict=True):
+                    if r == PALM_CODE:
+                        on_palm.append(f)
+                        continue
+                    per[r] += f
+                    m = mom[r]
+                    m[0] += p[0] * f
+                    m[1] += p[1] * f
+                    m[2] += p[2] * f
+                force[:] = np.reshape(per, (2, 2))
+                flat = point.reshape(4, 3)
+                for r in range(4):
+                    if per[r] > 0:
+                        flat[r] = np.divide(mom[r], per[r])
+                if on_palm:
+                    palm = float(np.sum(on_palm))  # numpy's summation, as before
         self._forces, self._forces_at = (force, point, palm), self.steps
         return self._forces
 
