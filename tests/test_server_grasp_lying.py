@@ -1,6 +1,6 @@
 """The Grasps tab plans on objects laid down as the top trial lays them (the lying PET bottle), and runs
 the grasp that wraps it from the top with all four links and carries it (the design of
-examples/wrap_lying_bottle.toml, set on the sliders)."""
+examples/wrap_lying_bottle.toml, opened with Files → Open design file)."""
 
 from __future__ import annotations
 
@@ -9,14 +9,11 @@ from pathlib import Path
 import numpy as np
 from studio_tabs import first_tab, plan_in_tab
 
-from studio.design import FIELD_SPECS, load_design
-from studio.server.panels import panel_label
+from studio.design import load_design
 from studio.sim.outcome import OUTCOME_CLASSES
 
-WRAP = load_design(Path(__file__).resolve().parents[1] / "examples" / "wrap_lying_bottle.toml")
-#: in this order: the thicker link first, so that the 12 mm pulley fits when it is set
-WRAP_FIELDS = ("link_thickness_mm", "proximal_pulley_radius_mm", "distal_pulley_radius_mm", "distal_open_stop_deg",
-               "proximal_length_mm", "distal_length_mm")
+WRAP_FILE = Path(__file__).resolve().parents[1] / "examples" / "wrap_lying_bottle.toml"
+WRAP = load_design(WRAP_FILE)
 #: the browser plans with seed 0; 100 grasps (the slider's most) hold two that touch with four
 #: links, one of them from the top
 PER_OBJECT = 100
@@ -24,10 +21,10 @@ PER_OBJECT = 100
 
 def test_the_lying_pet_bottle_is_planned_in_the_browser_and_its_four_link_top_grasp_carries_it_and_replays(app, client):
     tab = first_tab(app)
-    for name in WRAP_FIELDS:
-        client.set_value(panel_label(FIELD_SPECS[name]), getattr(WRAP, name))
-        client.wait_for(lambda name=name: getattr(tab.session.design, name) == getattr(WRAP, name), timeout=60)
-    assert tab.session.design == WRAP
+    client.upload("Open design file", WRAP_FILE.name, WRAP_FILE.read_bytes())  # Files → Open design file
+    client.wait_for(lambda: tab.session.design == WRAP, timeout=60)
+    # the panels show the file's values (the slider a user would see)
+    assert tab.fields["proximal_pulley_radius_mm"].value == WRAP.proximal_pulley_radius_mm
     client.set_value("Lay elongated objects down", True)
     client.wait_for(lambda: tab.grasps.lying.value is True)
     pool = plan_in_tab(client, tab, "pet_bottle_500ml_empty", PER_OBJECT)
