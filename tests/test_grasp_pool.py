@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -120,6 +121,21 @@ def test_studio_plan_human_output_has_one_row_per_object(capsys):
     assert main(["plan", "--objects", "tennis_ball", "--per-object", "3", "--set", "distal_length_mm=40"]) == 0
     text = capsys.readouterr().out
     assert "tennis_ball" in text and "Q =" in text
+
+
+def test_studio_plan_lists_the_grasps_that_touch_with_all_four_links(tmp_path, capsys):
+    """The pool index of each four-link grasp, as `studio simulate --grasp POOL.npz:K` takes it."""
+    wrap = ["--design", str(Path(__file__).resolve().parents[1] / "examples" / "wrap_lying_bottle.toml")]
+    argv = ["plan", *wrap, "--objects", "pet_bottle_500ml_empty", "--lying", "--per-object", "6", "--seed", "2"]
+    out = tmp_path / "wrap.npz"
+    assert main([*argv, "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    pool = GraspPool.load(out)
+    four = [int(k) for k in np.flatnonzero(pool.num_contacts == 4)]
+    assert four and f"touching with all four links: {', '.join(map(str, four))} " in text
+    assert f"studio simulate --grasp {out}:K" in text
+    assert main([*argv, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["four_link_grasps"] == four
 
 
 @pytest.mark.parametrize("argv", [["plan", "--objects", "no_such_thing"], ["plan", "--per-object", "0"],

@@ -8,12 +8,17 @@ import sys
 import time
 from typing import Any
 
+import numpy as np
+
 from objects.library import get_object, object_names
 from studio.cli import UsageError, add_design_options, add_json_option, design_from_args, emit, output_path, seed_value
 from studio.commands.progress import progress_bar
 from studio.files import prepare_output_file
 from studio.grasp.pool import PAPER_POOL_SIZE, build_pool
 from studio.sim.trajectory import ENGINES
+
+#: Grasps touching with all four links that the summary lists by their pool index
+FOUR_LINK_LISTED = 20
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -80,6 +85,7 @@ def _plan(args: argparse.Namespace) -> int:
     data = {"num_grasps": len(pool), "num_objects": len(names), "total_quality": pool.total_quality(),
             "force_closed_ratio": float(pool.force_closure.mean()) if len(pool) else 0.0,
             "contacts": pool.contact_link_counts(), "seconds": elapsed, "seed": args.seed,
+            "four_link_grasps": [int(k) for k in np.flatnonzero(pool.num_contacts == 4)],
             "mechanism": design.mechanism, "out": saved, "objects": rows}
     human = _format(data)
     if args.check_sim:
@@ -107,6 +113,12 @@ def _format(data: dict) -> str:
                  f"({data['mechanism']}); force-closed {data['force_closed_ratio']:.0%}; "
                  f"Q = {data['total_quality']:.4g} (force-closed volumes summed)")
     lines.append(f"contacts per grasp: 2: {c['2_contacts']}, 3: {c['3_contacts']}, 4: {c['4_contacts']}")
+    four = data["four_link_grasps"]
+    if four:
+        shown = ", ".join(map(str, four[:FOUR_LINK_LISTED])) + (f" and {len(four) - FOUR_LINK_LISTED} more"
+                                                              if len(four) > FOUR_LINK_LISTED else "")
+        lines.append(f"touching with all four links: {shown} "
+                     f"(run one: studio simulate --grasp {data['out'] or 'POOL.npz'}:K --trial lift)")
     if data["out"]:
         lines.append(f"pool saved to {data['out']}")
     return "\n".join(lines)
