@@ -23,6 +23,7 @@ def test_the_lying_pet_bottle_is_planned_in_the_browser_and_its_four_link_top_gr
     tab = first_tab(app)
     client.upload("Open design file", WRAP_FILE.name, WRAP_FILE.read_bytes())  # Files → Open design file
     client.wait_for(lambda: tab.session.design == WRAP, timeout=60)
+    tab.worker.wait_idle(timeout=60)  # the design is set before the panels are refreshed from it
     # the panels show the file's values (the slider a user would see)
     assert tab.fields["proximal_pulley_radius_mm"].value == WRAP.proximal_pulley_radius_mm
     client.set_value("Lay elongated objects down", True)
