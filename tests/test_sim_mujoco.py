@@ -215,3 +215,44 @@ def test_a_diverged_mujoco_trial_is_the_verdict_diverged(monkeypatch):
     monkeypatch.setattr(mujoco_scene, "MAX_JOINT_SPEED_RAD_S", 0.5)  # any closing finger now "diverges"
     traj = run_trial(DESIGN, get_object("tennis_ball"), "lift", engine="mujoco")
     assert traj.outcome == "diverged" and "rad/s" in traj.reason
+
+
+@pytest.mark.parametrize("cone", ["elliptic", "pyramidal"])
+def test_contact_sums_are_mujocos_own_contact_forces_per_link(cone):
+    """The per-link squeeze, its point and the palm force equal sums over `mj_contactForce` of every contact."""
+    import dataclasses
+
+    import mujoco
+
+    from cad.mjcf import DEFAULT_RECIPE
+    from studio.sim.mujoco_scene import MjScene
+    from studio.sim.mujoco_trial import close_in_mujoco
+
+    scene = MjScene(DESIGN, get_object("chips_can"), recipe=dataclasses.replace(DEFAULT_RECIPE, cone=cone))
+    close_in_mujoco(scene)
+    force, point, palm = scene.contact_forces()
+    m, d = scene.model, scene.data
+    names = {mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"finger_{i}_{link}"): (i, j)
+             for i in (0, 1) for j, link in enumerate(("proximal", "distal"))}
+    palm_bodies = {mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in ("palm", "finger_0_knuckle",
+                                                                               "finger_1_knuckle")}
+    ref, moment, ref_palm, buf = np.zeros((2, 2)), np.zeros((2, 2, 3)), 0.0, np.zeros(6)
+    for k in range(d.ncon):
+        b1, b2 = (int(m.geom_bodyid[g]) for g in d.contact.geom[k])
+        if scene.object_body_id not in (b1, b2):
+            continue
+        other = b2 if b1 == scene.object_body_id else b1
+        mujoco.mj_contactForce(m, d, k, buf)
+        if other in names:
+            ref[names[other]] += buf[0]
+            moment[names[other]] += buf[0] * d.contact.pos[k]
+        elif other in palm_bodies:
+            ref_palm += buf[0]
+    assert ref.sum() > 5.0  # the fingers squeeze the can
+    np.testing.assert_allclose(force, ref, rtol=1e-12, atol=1e-12)
+    pressed = ref > 0
+    np.testing.assert_allclose(point[pressed], moment[pressed] / ref[pressed][:, None], rtol=1e-12)
+    assert np.isnan(point[~pressed]).all()
+    assert palm == pytest.approx(ref_palm, abs=1e-12)
+    touched = np.isfinite(scene.first_t)
+    assert touched[pressed].all() and (scene.first_t[touched] > 0).all()

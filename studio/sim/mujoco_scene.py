@@ -40,7 +40,7 @@ WORLD_HALF_EXTENT_M = 3.0
 JOINT_LIMIT_SLACK_RAD = 0.35
 MAX_JOINT_SPEED_RAD_S = 200.0
 _LINKS = ("proximal", "distal")
-PALM_CODE = 4  # `_pair_code` of an object contact with the palm or a knuckle (0..3: the finger links)
+PALM_CODE = 4  # `_pair_code_list` of an object contact with the palm or a knuckle (0..3: the finger links)
 _ROLES = ("knuckle", "proximal", "distal", "carriage", "spool")
 
 
@@ -139,6 +139,7 @@ class MjScene:
         self._v_adr = np.array([m.jnt_dofadr[jid(n)] for n in joints])
         self._q_lo = np.array([m.jnt_range[jid(n)][0] for n in joints])  # the open stops
         self._q_hi = np.array([m.jnt_range[jid(n)][1] for n in joints])
+        self._q_lo_list, self._q_hi_list = self._q_lo.tolist(), self._q_hi.tolist()
         spools = [jid(f"finger_{i}_spool_joint") for i in (0, 1)]
         self._spool_q = np.array([m.jnt_qposadr[j] for j in spools])
         self._spool_v = np.array([m.jnt_dofadr[j] for j in spools])
@@ -172,13 +173,16 @@ class MjScene:
         roles = self._role[self._geom_body]
         self._geom_object_role[np.ix_(on_object, roles >= 0)] = roles[roles >= 0][None, :]
         # the same, symmetric and flat (index g1·ngeom + g2), for the roles not touched yet
-        self._pair_key = np.array([m.ngeom, 1])
         self._pair_link = np.maximum(self._geom_object_role, self._geom_object_role.T).ravel()
         self._untouched_role = self._pair_link.copy()
+        self._untouched_list: list[int] = self._untouched_role.tolist()
+        self._ngeom = int(m.ngeom)
+        self._no_point = np.full((2, 2, 3), np.nan)
         palm_geom = self._is_palm[self._geom_body]
         pair_palm = np.outer(on_object, palm_geom)
         on_palm = (pair_palm | pair_palm.T).ravel()  # object against palm or knuckle
-        self._pair_code = np.where(self._pair_link >= 0, self._pair_link, np.where(on_palm, PALM_CODE, -1))
+        self._pair_code_list: list[int] = np.where(self._pair_link >= 0, self._pair_link,
+                                                   np.where(on_palm, PALM_CODE, -1)).tolist()
         self._gripper_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] not in (0, self._object_body)
                                and m.geom_contype[g] and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
 
@@ -283,49 +287,50 @@ class MjScene:
 
     def _note_first_contacts(self) -> None:
         contact = self.data.contact
-        # role of a phalanx not touched yet in each contact with the object (−1: none); one lookup per contact
-        role = self._untouched_role[contact.geom @ self._pair_key]
-        if role.max() < 0:
+        # role of a phalanx not touched yet in each contact with the object (−1: none); one lookup per
+        # contact, in plain Python: a few numpy calls cost more than the handful of contacts
+        roles, ng = self._untouched_list, self._ngeom
+        new = [(k, r) for k, (a, b) in enumerate(contact.geom.tolist()) if (r := roles[a * ng + b]) >= 0]
+        if not new:
             return
-        new = role >= 0
-        dist, pos, active = contact.dist, contact.pos, contact.includemargin  # acting within its margin
-        for k in np.nonzero(new)[0]:
-            i, j = divmod(int(role[k]), 2)
+        dist, active, pos = contact.dist.tolist(), contact.includemargin.tolist(), contact.pos  # within its margin
+        for k, role in new:
+            i, j = divmod(role, 2)
             if math.isnan(self.first_t[i, j]) and dist[k] < active[k]:
                 self.first_t[i, j] = self.t
                 self.first_p[i, j] = pos[k]
         self._untouched = bool(np.isnan(self.first_t).any())
         self._untouched_role[~np.isnan(self.first_t.ravel())[np.maximum(self._untouched_role, 0)]
                              & (self._untouched_role >= 0)] = -1
+        self._untouched_list = self._untouched_role.tolist()
 
     def contact_forces(self) -> tuple[np.ndarray, np.ndarray, float]:
         """Summed normal force per finger link, force-weighted contact point, palm+knuckle force.
 
-        Computed once per physics step (the lift's stop test and the recorder both ask). The few
-        contacts that count are summed in a Python loop, in contact order: a numpy call costs more
-        than the handful of additions it would vectorise, and the sums are the same as `np.bincount`'s."""
+        Computed once per physics step (the lift's stop test and the recorder both ask). The contacts
+        are looked up and the few that count summed in plain Python, in contact order: a numpy call
+        costs more than the handful of contacts it would vectorise."""
         if self._forces_at == self.steps and self._forces is not None:
             return self._forces
         force = np.zeros((2, 2))
-        point = np.full((2, 2, 3), np.nan)
+        point = self._no_point.copy()
         palm = 0.0
         if self.data.ncon:
             contact = self.data.contact
-            code = self._pair_code[contact.geom @ self._pair_key]  # per contact: its link 0..3, 4 palm, −1 neither
-            idx = np.flatnonzero(code >= 0)
-            if len(idx):
-                fn = self._normal_forces(contact, idx).tolist()
-                roles = code[idx].tolist()
-                pos = contact.pos[idx].tolist()
+            codes, ng = self._pair_code_list, self._ngeom  # per contact: its link 0..3, 4 palm, −1 neither
+            hits = [(k, c) for k, (a, b) in enumerate(contact.geom.tolist()) if (c := codes[a * ng + b]) >= 0]
+            if hits:
+                fn = self._normal_forces(contact, [k for k, _ in hits])
+                pos = contact.pos.tolist()
                 per = [0.0] * 4
                 mom = [[0.0, 0.0, 0.0] for _ in range(4)]
                 on_palm = []
-                for r, f, p in zip(roles, fn, pos, strict=True):
+                for (k, r), f in zip(hits, fn, strict=True):
                     if r == PALM_CODE:
                         on_palm.append(f)
                         continue
                     per[r] += f
-                    m = mom[r]
+                    m, p = mom[r], pos[k]
                     m[0] += p[0] * f
                     m[1] += p[1] * f
                     m[2] += p[2] * f
@@ -339,15 +344,15 @@ class MjScene:
         self._forces, self._forces_at = (force, point, palm), self.steps
         return self._forces
 
-    def _normal_forces(self, contact: Any, idx: np.ndarray) -> np.ndarray:
+    def _normal_forces(self, contact: Any, idx: list[int]) -> list[float]:
         """Normal force of the given contacts: the first constraint row of an elliptic cone."""
         if self._elliptic:
-            adr = contact.efc_address[idx]
-            return np.where(adr >= 0, self.data.efc_force[np.maximum(adr, 0)], 0.0)
-        out = np.zeros(len(idx))
-        for n, k in enumerate(idx):
-            mujoco.mj_contactForce(self.model, self.data, int(k), self._buf)
-            out[n] = self._buf[0]
+            adr, ef = contact.efc_address.tolist(), self.data.efc_force
+            return [float(ef[a]) if (a := adr[k]) >= 0 else 0.0 for k in idx]
+        out = []
+        for k in idx:
+            mujoco.mj_contactForce(self.model, self.data, k, self._buf)
+            out.append(float(self._buf[0]))
         return out
 
     # ---------------------------------------------------------------- drive state
@@ -387,12 +392,12 @@ class MjScene:
         d = self.data
         k = len(self.records) - 1
         pos, q = self.records.buf["positions_m"][k], self.records.buf["q_rad"][k]
-        qd = d.qvel[self._v_adr]
+        qd = d.qvel[self._v_adr].tolist()
         # a sum is NaN or infinite if any term is (it could also overflow, which only a blown-up state reaches)
         if not math.isfinite(float(d.qvel.sum()) + float(pos.sum())):
             raise SimulationDivergedError(f"diverged at t = {self.t:.3f} s: a MuJoCo state is not finite")
-        viol = np.maximum(self._q_lo - q, q - self._q_hi)
-        worst = float(viol.max())
+        viol = [max(lo - x, x - hi) for x, lo, hi in zip(q.tolist(), self._q_lo_list, self._q_hi_list, strict=True)]
+        worst = max(viol)
         if worst > self.max_limit_violation_rad:
             self.max_limit_violation_rad = worst
         if worst > JOINT_LIMIT_SLACK_RAD:
@@ -402,7 +407,7 @@ class MjScene:
                                           f"{q[k]:.3f} rad is {viol[k]:.2f} rad past its limits "
                                           f"[{self._q_lo[k]:.3f}, {self._q_hi[k]:.3f}] "
                                           f"(allowed slack {JOINT_LIMIT_SLACK_RAD} rad)")
-        if max(float(qd.max()), -float(qd.min())) > MAX_JOINT_SPEED_RAD_S:
+        if max(max(qd), -min(qd)) > MAX_JOINT_SPEED_RAD_S:
             k = int(np.argmax(np.abs(qd)))
             raise SimulationDivergedError(f"diverged at t = {self.t:.3f} s: joint "
                                           f"finger_{k // 2}_{_LINKS[k % 2]}_joint "
