@@ -174,8 +174,7 @@ class MjScene:
         self._geom_object_role[np.ix_(on_object, roles >= 0)] = roles[roles >= 0][None, :]
         # the same, symmetric and flat (index g1·ngeom + g2), for the roles not touched yet
         self._pair_link = np.maximum(self._geom_object_role, self._geom_object_role.T).ravel()
-        self._untouched_role = self._pair_link.copy()
-        self._untouched_list: list[int] = self._untouched_role.tolist()
+        self._untouched_list: list[int] = self._pair_link.tolist()
         self._ngeom = int(m.ngeom)
         self._no_point = np.full((2, 2, 3), np.nan)
         palm_geom = self._is_palm[self._geom_body]
@@ -294,15 +293,16 @@ class MjScene:
         if not new:
             return
         dist, active, pos = contact.dist.tolist(), contact.includemargin.tolist(), contact.pos  # within its margin
+        touched = set()
         for k, role in new:
             i, j = divmod(role, 2)
             if math.isnan(self.first_t[i, j]) and dist[k] < active[k]:
                 self.first_t[i, j] = self.t
                 self.first_p[i, j] = pos[k]
-        self._untouched = bool(np.isnan(self.first_t).any())
-        self._untouched_role[~np.isnan(self.first_t.ravel())[np.maximum(self._untouched_role, 0)]
-                             & (self._untouched_role >= 0)] = -1
-        self._untouched_list = self._untouched_role.tolist()
+                touched.add(role)
+        if touched:  # those links are no longer looked for
+            self._untouched = bool(np.isnan(self.first_t).any())
+            self._untouched_list = [-1 if r in touched else r for r in roles]
 
     def contact_forces(self) -> tuple[np.ndarray, np.ndarray, float]:
         """Summed normal force per finger link, force-weighted contact point, palm+knuckle force.

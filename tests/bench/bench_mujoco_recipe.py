@@ -42,7 +42,6 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 VARIANTS = ("recipe", "dt3", "dt4", "no-multiccd", "hulls64")
-CARRIED = ("held", "pulled_in")
 
 
 def apply_variant(name: str) -> float | None:
@@ -99,21 +98,12 @@ def child_speed(variant: str) -> None:
     from cad.mjcf import DEFAULT_RECIPE
     from objects.library import get_object
     from studio.design import GripperDesign
-    from studio.sim import mujoco_scene
 
     design, obj = GripperDesign(), get_object("pet_bottle_500ml_empty")
     dt = step or DEFAULT_RECIPE.timestep_s
     one_mujoco_round(design, obj, 0.2, dt)  # warm the caches: MJCF files, object hulls
     made: list[Any] = []
-    scene_cls = mujoco_scene.MjScene
-
-    class Kept(scene_cls):  # type: ignore[misc, valid-type]
-        def __init__(self, *a: Any, **k: Any) -> None:
-            super().__init__(*a, **k)
-            made.append(self)
-
-    mujoco_scene.MjScene = Kept  # type: ignore[misc]
-    _, wall, cpu, steps = one_mujoco_round(design, obj, 2.0, dt)
+    _, wall, cpu, steps = one_mujoco_round(design, obj, 2.0, dt, scenes=made)
     timer = made[-1].data.timer
     ms = {k: timer[int(getattr(mujoco.mjtTimer, f"mjTIMER_{k.upper()}"))].duration * 1e3
           for k in ("step", "pos_collision", "constraint")}
@@ -127,19 +117,15 @@ def _run_child(args: list[str]) -> dict[str, Any]:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def _base_outcome(row: dict[str, Any]) -> str:
-    """The verdict at the recipe's own step (with --verify a changed verdict reads 'marginal')."""
-    both = str(row.get("verify_outcomes") or "")
-    return both.split("/")[0].strip() if "/" in both else str(row["outcome"])
-
-
 def _key(row: dict[str, Any]) -> tuple[str, str, int]:
     return str(row["object"]), str(row["mechanism"]), int(row["seed"])
 
 
 def verdict_table(variants: list[str], pool: str, against: str) -> None:
+    from studio.sim.crosscheck import CARRIED, half_step_verdict, verdict
+
     ref = json.loads(Path(against).read_text())["rows"]
-    pybullet = {_key(r): _base_outcome(r) for r in ref if r["engine"] == "pybullet"}
+    pybullet = {_key(r): verdict(r) for r in ref if r["engine"] == "pybullet"}
     shipped: dict[tuple[str, str, int], str] | None = None
     print(f"MuJoCo side of the cross-check on {pool}, against the pybullet verdicts of {against}")
     print(f"  {'variant':12s} {'agree':>9s} {'carried':>9s} {'=recipe':>8s} {'flip @dt/2':>10s} "
@@ -147,13 +133,13 @@ def verdict_table(variants: list[str], pool: str, against: str) -> None:
     for v in variants:
         got = _run_child(["--child-verdicts", v, "--pool", pool])
         rows = {_key(r): r for r in got["rows"]}
-        out = {k: _base_outcome(r) for k, r in rows.items()}
+        out = {k: verdict(r) for k, r in rows.items()}
         if v == "recipe":
             shipped = out
         n = len(out)
         agree = sum(out[k] == pybullet[k] for k in out)
         carried = sum((out[k] in CARRIED) == (pybullet[k] in CARRIED) for k in out)
-        flips = sum(1 for r in rows.values() if r["outcome"] == "marginal")
+        flips = sum(verdict(r) != half_step_verdict(r) for r in rows.values())
         diverged = sum(1 for o in out.values() if o == "diverged")
         same = "-" if shipped is None else str(sum(out[k] == shipped[k] for k in out))
         print(f"  {v:12s} {agree:3d} of {n:<3d} {carried:3d} of {n:<3d} {same:>8s} {flips:10d} {diverged:8d} "

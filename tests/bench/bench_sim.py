@@ -52,14 +52,17 @@ def one_round(design: GripperDesign, obj: object, sim_seconds: float, iterations
         scene.close_world()
 
 
-def one_mujoco_round(design: GripperDesign, obj: object, sim_seconds: float,
-                     time_step_s: float) -> tuple[float, float, float, int]:
-    """The same truncated close+lift in MuJoCo (the mount rises as in the lift trial)."""
+def one_mujoco_round(design: GripperDesign, obj: object, sim_seconds: float, time_step_s: float,
+                     scenes: list[object] | None = None) -> tuple[float, float, float, int]:
+    """The same truncated close+lift in MuJoCo (the mount rises as in the lift trial); the scene is
+    appended to `scenes` if given (for its MuJoCo timers)."""
     from studio.sim import mujoco_trial as mj_trial
     from studio.sim.mujoco_scene import MjScene
 
     t0 = time.perf_counter()
     scene = MjScene(design, obj, seed=0, time_step_s=time_step_s)
+    if scenes is not None:
+        scenes.append(scene)
     t1 = time.perf_counter()
     c1 = time.process_time()
     mj_trial.close_in_mujoco(scene)
