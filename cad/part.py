@@ -146,10 +146,10 @@ def _tongue_cutters(d: GripperDesign, j: geo.JointLayout, joint: str, pulley_r: 
 
 
 def _fan(origin_fn: Callable[[float], tuple[float, float]], limit_rad: float, reach: float,
-         radius: float, open_rad: float = 0.0) -> list[np.ndarray]:
+         radius: float, res: str, open_rad: float = 0.0) -> list[np.ndarray]:
     """Skeleton of the region swept by a tendon leaving the link along (sin q, -cos q) from
     origin_fn(q), q in [open, limit]: the quads between consecutive tangent lines (offset later)."""
-    qs = np.linspace(open_rad, limit_rad, _arc_steps(limit_rad - open_rad, radius))
+    qs = np.linspace(open_rad, limit_rad, _arc_steps(limit_rad - open_rad, radius, res))
     quads = []
     for qa, qb in zip(qs[:-1], qs[1:], strict=True):
         (ax, az), (bx, bz) = origin_fn(float(qa)), origin_fn(float(qb))
@@ -181,13 +181,15 @@ def _tendon_path(skeleton: list[np.ndarray], half: float, res: str) -> CrossSect
     return merged.offset(half - _SKELETON_MM, JoinType.Round, 2.0, segments(half, res))
 
 
-#: Largest inward sag [mm] of the polygonal groove bottom below its true circle.
-GROOVE_SAG_MM = 0.05
+#: Largest inward sag [mm] of the polygonal groove bottom below its true circle, per resolution: the
+#: tendon seats on it in a printed part; the view-only "live" parts take a coarser one (a live
+#: proximal then takes about 0.75 of the CPU it takes with the fine one).
+GROOVE_SAG_MM: dict[str, float] = {"print": 0.05, "draft": 0.05, "live": 0.3}
 
 
-def _arc_steps(angle_rad: float, radius: float) -> int:
-    """Points along an arc of `radius` so that its chords sag at most GROOVE_SAG_MM."""
-    step = 2 * math.acos(max(0.0, 1.0 - GROOVE_SAG_MM / max(radius, 1e-3)))
+def _arc_steps(angle_rad: float, radius: float, res: str) -> int:
+    """Points along an arc of `radius` so that its chords sag at most GROOVE_SAG_MM[res]."""
+    step = 2 * math.acos(max(0.0, 1.0 - GROOVE_SAG_MM[res] / max(radius, 1e-3)))
     return max(2, int(math.ceil(angle_rad / step)) + 1)
 
 
@@ -203,13 +205,13 @@ def _groove(j: geo.JointLayout, r: float, limit_deg: float, res: str, open_deg: 
     limit = math.radians(limit_deg)
     lo = math.radians(min(open_deg, 0.0))
     # the wrap arc shares the fan's angle grid so their polygonal floors coincide
-    step = (limit - lo) / (_arc_steps(limit - lo, rc) - 1)
+    step = (limit - lo) / (_arc_steps(limit - lo, rc, res) - 1)
     # the wrap arc starts 30° below parallel (at least 10° below the open stop), on the fan's grid
     start = min(math.radians(-30.0), lo - math.radians(10.0))
     ks = range(-int(math.ceil((lo - start) / step - 1e-9)), int(math.ceil((theta_a - lo) / step)) + 1)
     arc = [(rc * math.cos(lo + k * step), rc * math.sin(lo + k * step)) for k in ks]
     reach = j.thickness + 2.0
-    fan = _fan(lambda q: (rc * math.cos(q), rc * math.sin(q)), limit, reach, rc, lo)
+    fan = _fan(lambda q: (rc * math.cos(q), rc * math.sin(q)), limit, reach, rc, res, lo)
     anchor = arc[-1]
     sketch = _tendon_path(fan + _band(arc) + _band([anchor, (-j.boss_r - 1.0, anchor[1])]), a, res)
     knot_r = 1.5 * j.tendon + j.clearance
@@ -247,8 +249,27 @@ def spool_size(d: GripperDesign) -> tuple[float, float, float]:
         1.2, d.min_wall_mm)
 
 
+_POSES: BoundedCache[tuple[Any, ...], np.ndarray] = BoundedCache(96)
+
+
 def link_T_print(design: GripperDesign, name: str) -> np.ndarray:
-    """Pose of a part's print frame in its link frame, from the design alone (no geometry built)."""
+    """Pose of a part's print frame in its link frame, from the design alone (no geometry built).
+
+    Cached by the fields the part reads (PART_FIELDS, as the part is): a slider that moves one link
+    re-poses every part many times a second. The array is read-only.
+    """
+    if name not in PART_FIELDS:
+        raise GeometryError(f"unknown part {name!r}; parts: {', '.join(PART_NAMES)}")
+
+    def make() -> np.ndarray:
+        pose = _link_T_print(design, name)
+        pose.setflags(write=False)
+        return pose
+
+    return _POSES.get_or_make((name, design.values(PART_FIELDS[name])), make)
+
+
+def _link_T_print(design: GripperDesign, name: str) -> np.ndarray:
     if name == "palm":
         pl = geo.palm_layout(design)
         return translation(0.0, 0.0, -pl.depth - pl.boss_t)
@@ -311,7 +332,7 @@ def build_proximal(d: GripperDesign, resolution: str = "draft") -> Part:
     r_pass = geo.pass_radius_mm(d)
     a = j.groove_half
     limit = math.radians(d.proximal_joint_limit_deg)
-    fan = _fan(lambda q: (r_pass, 0.0), limit, j.thickness + 2.0, r_pass, math.radians(d.proximal_open_stop_deg))
+    fan = _fan(lambda q: (r_pass, 0.0), limit, j.thickness + 2.0, r_pass, res, math.radians(d.proximal_open_stop_deg))
     branch2 = _tendon_path(fan + _band([(r_pass, 0.0), (r2, L1)]), a, res)
     cut = [
         *_tongue_cutters(d, j, "proximal", r1, d.proximal_joint_limit_deg, res),

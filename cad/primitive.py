@@ -1,8 +1,9 @@
 """Solid and 2-D primitives on manifold3d, 4x4 transforms, mesh conversion (mm, right-handed frames).
 
 The only module besides the part builders that touches manifold3d directly. Circles get a segment
-count from the resolution ("draft" for live editing, "print" for files) and their radius, so small
-holes stay cheap and large arcs stay smooth.
+count from the resolution and their radius, so small holes stay cheap and large arcs stay smooth:
+"print" for files, "draft" for live editing, the simulations and the checks, and "live" for the
+studio's view alone while a slider moves on a busy server (never simulated, checked or written).
 
 manifold3d computes on a oneTBB thread pool linked into its wheel. A process that already runs
 one per core (a CAD or simulation worker) gets it on one thread: `one_geometry_thread()`, called
@@ -22,7 +23,10 @@ from manifold3d import CrossSection, Manifold
 
 from studio.errors import GeometryError
 
+#: The resolutions a part can be written to a file at.
 RESOLUTIONS: tuple[str, ...] = ("draft", "print")
+#: The view's resolution while a slider moves and other tabs wait for the CPU (see studio.server.tab).
+LIVE_RESOLUTION = "live"
 
 #: "1": this process computes solids on one thread (see `one_geometry_thread`).
 GEOMETRY_THREADS_ENV = "STUDIO_GEOMETRY_THREADS"
@@ -51,14 +55,17 @@ def one_geometry_thread() -> None:
 if os.environ.get(GEOMETRY_THREADS_ENV) == "1":
     one_geometry_thread()
 
-#: (target chord length [mm], min segments, max segments) of a full circle per resolution.
-_SEGMENTS: dict[str, tuple[float, int, int]] = {"draft": (3.0, 8, 24), "print": (0.35, 24, 160)}
+#: (target chord length [mm], min segments, max segments) of a full circle per resolution. "live"
+#: turns small holes into squares and halves the large arcs: its parts take about 0.7 of a draft
+#: part's CPU (`python tests/bench/bench_cad.py --live`).
+_SEGMENTS: dict[str, tuple[float, int, int]] = {"live": (6.0, 4, 16), "draft": (3.0, 8, 24),
+                                                "print": (0.35, 24, 160)}
 
 
 def check_resolution(resolution: str) -> str:
     """Return `resolution` or raise a GeometryError listing the allowed values."""
     if resolution not in _SEGMENTS:
-        raise GeometryError(f"resolution={resolution!r} is not allowed; choose one of: {', '.join(RESOLUTIONS)}")
+        raise GeometryError(f"resolution={resolution!r} is not allowed; choose one of: {', '.join(_SEGMENTS)}")
     return resolution
 
 

@@ -82,6 +82,32 @@ def test_print_resolution_parts_agree_with_draft_within_three_percent(parts, des
         assert len(fine[name].mesh.faces) > len(parts[name].mesh.faces)
 
 
+def test_live_parts_have_every_feature_of_draft_with_fewer_faces(parts, design):
+    live = build_parts(design, "live")  # the view's parts while a slider moves on a busy server
+    for name in PART_NAMES:
+        assert live[name].mesh.is_watertight, name
+        assert live[name].genus == parts[name].genus, name  # no hole or channel lost
+        # coarser holes (a bore as a square) leave up to ~6 % more material than draft
+        assert live[name].volume_mm3 == pytest.approx(parts[name].volume_mm3, rel=0.1), name
+        assert np.allclose(live[name].mesh.extents, parts[name].mesh.extents, atol=0.5), name
+        assert len(live[name].mesh.faces) < 0.85 * len(parts[name].mesh.faces), name
+        assert np.array_equal(live[name].link_T_print, parts[name].link_T_print)
+
+
+def test_a_part_s_print_pose_is_cached_by_its_fields_and_read_only(design):
+    from cad.part import _link_T_print, link_T_print
+
+    moved = design.replace(proximal_length_mm=50.0, link_thickness_mm=24.0)
+    for d in (design, moved):
+        for name in PART_NAMES:
+            pose = link_T_print(d, name)
+            assert np.array_equal(pose, _link_T_print(d, name)), name
+            assert not pose.flags.writeable
+    assert link_T_print(design, "distal") is link_T_print(design.replace(proximal_length_mm=50.0), "distal")
+    with pytest.raises(GeometryError, match="unknown part 'thumb'"):
+        link_T_print(design, "thumb")
+
+
 class _Recorder:
     """A design stand-in that records which fields a builder reads."""
 

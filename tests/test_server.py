@@ -56,9 +56,9 @@ def test_assigning_a_slider_value_changes_the_session_and_the_mesh_node(app, cli
     tab = _tab(app)
     node = tab.view.gripper.nodes["finger_0_proximal"]
     before = np.ptp(node.vertices, axis=0).max()
-    tab.fields["proximal_length_mm"].value = 70.0
+    tab.fields["proximal_length_mm"].value = 70.0  # its callback runs on viser's event loop, soon after
+    client.wait_for(lambda: tab.session.design.proximal_length_mm == 70.0)
     tab.worker.wait_idle()
-    assert tab.session.design.proximal_length_mm == 70.0
     node = tab.view.gripper.nodes["finger_0_proximal"]
     assert np.ptp(node.vertices, axis=0).max() == pytest.approx(before + (70.0 - 58.4) / 1000, abs=1e-4)
 
@@ -73,7 +73,7 @@ def test_a_slider_moved_by_the_client_sends_the_new_mesh_at_once(app, client):
     v = _vertex_updates(client, "/gripper/finger_1_proximal")[-1]
     assert (np.ptp(v, axis=0).max() - before) * 1000 == pytest.approx(72.0 - 58.4, abs=0.1)
     # on a loaded machine the settle timer can overtake the draft request (latest wins): one of the two ran
-    assert tab.stats.draft_rebuilds + tab.stats.print_rebuilds >= 1
+    assert tab.stats.drag_rebuilds + tab.stats.print_rebuilds >= 1
 
 
 def test_once_the_slider_settles_the_parts_rebuild_at_print_resolution_and_autosave(app, client):
@@ -82,6 +82,29 @@ def test_once_the_slider_settles_the_parts_rebuild_at_print_resolution_and_autos
     settles = _set_and_settle(client, tab, 66.0)
     assert tab.stats.print_rebuilds == prints + settles
     assert app.store.load_autosave(tab.session.slot).proximal_length_mm == 66.0
+
+
+def test_while_other_tabs_wait_a_drag_shows_live_parts_and_the_settle_replaces_them_with_print_parts(
+        app, client, monkeypatch):
+    tab = _tab(app)
+    node = "/gripper/finger_1_proximal"
+    uncontended = tab.stats.live_rebuilds
+    client.set_value(SLIDER, 64.0)  # no other tab: the drag rebuilds at draft
+    client.wait_for(lambda: getattr(tab.stats.settled_design, "proximal_length_mm", None) == 64.0)
+    assert tab.stats.live_rebuilds == uncontended
+    monkeypatch.setattr(tab.config.gate, "contended", lambda: True)  # as if ten other tabs waited for a turn
+    settles = tab.stats.settles
+    n0 = len(_vertex_updates(client, node))
+    client.set_value(SLIDER, 68.0)
+    client.wait_for(lambda: tab.stats.live_rebuilds > uncontended)
+    live = tab.session.cad_parts("live")["proximal"].mesh
+    assert live.is_watertight and np.isclose(np.ptp(live.vertices[:, 2]), np.ptp(
+        tab.session.cad_parts("print")["proximal"].mesh.vertices[:, 2]), atol=0.05)
+    client.wait_for(lambda: any(len(v) == len(live.vertices) for v in _vertex_updates(client, node)[n0:]))
+    client.wait_for(lambda: tab.stats.settles > settles)
+    fine = tab.session.cad_parts("print")["proximal"].mesh
+    assert len(fine.faces) > 2 * len(live.faces)
+    client.wait_for(lambda: len(_vertex_updates(client, node)[-1]) == len(fine.vertices))  # the settle's print mesh
 
 
 def test_a_fast_drag_coalesces_and_ends_on_the_last_value(app, client):

@@ -54,6 +54,29 @@ def test_the_gate_serves_the_tab_that_waited_longest_since_its_last_turn_first()
     assert order == [3, 2]  # tab 3 was never served: it goes before tab 2, which asked first
 
 
+def test_the_gate_is_contended_while_a_tab_waits_for_a_turn():
+    gate = FairGate(slots=1)
+    assert not gate.contended()
+    holding, release = threading.Event(), threading.Event()
+
+    def hold() -> None:
+        with gate.turn(1):
+            holding.set()
+            release.wait(WAIT_S)
+
+    holder = threading.Thread(target=hold)
+    holder.start()
+    holding.wait(WAIT_S)
+    assert not gate.contended()  # one tab runs, nobody waits
+    waiter = threading.Thread(target=lambda: gate.turn(2).__enter__())
+    waiter.start()
+    _until(gate.contended)
+    release.set()
+    holder.join(WAIT_S)
+    waiter.join(WAIT_S)
+    assert not gate.contended()
+
+
 def test_a_job_due_later_runs_once_with_the_last_function_submitted_under_its_key():
     ran: list[str] = []
     worker = SessionWorker("test", lambda key, exc: ran.append(f"error {exc}"))

@@ -62,3 +62,50 @@ def test_only_the_nodes_whose_pose_changed_are_sent():
     group.set_poses_wxyz(["a0"], np.zeros((1, 3)), np.array([[1.0, 0, 0, 0]]))
     group.set_poses({"a0": poses["a0"]})
     assert np.allclose(group.nodes["a0"].position, poses["a0"][:3, 3] / 1000.0)
+
+
+def test_a_pose_that_only_moved_sends_its_position_alone():
+    group = MeshGroup(_Scene(), "/g")  # type: ignore[arg-type]
+    group.set_meshes({"a": trimesh.creation.box((1, 2, 3))}, {"a0": "a"})
+    T = _pose(4)
+    group.set_poses({"a0": T})
+    node = group.nodes["a0"]
+    q = np.array(node.wxyz)
+    moved = T.copy()
+    moved[:3, 3] += (0.0, 0.0, 12.5)  # a length slider: the link beyond it moves, it does not turn
+    group.set_poses({"a0": moved})
+    assert node.sets.count("wxyz") == 1 and node.sets.count("position") == 2
+    assert np.allclose(node.position, moved[:3, 3] / 1000.0) and np.array_equal(node.wxyz, q)
+    turned = moved.copy()
+    turned[:3, :3] = Rotation.from_rotvec((0.0, 0.3, 0.0)).as_matrix() @ moved[:3, :3]
+    group.set_poses({"a0": turned})
+    assert node.sets.count("wxyz") == 2 and node.sets.count("position") == 3
+    q_ref, p_ref = pose_to_viser(turned)
+    assert min(np.abs(node.wxyz - q_ref).max(), np.abs(node.wxyz + q_ref).max()) < 1e-9
+    assert np.allclose(node.position, p_ref)
+
+
+class _ViewScene(_Scene):
+    def __init__(self):
+        self.frames = []
+
+    def add_frame(self, name, **props):
+        self.frames.append(_Node(wxyz=(1.0, 0, 0, 0), position=(0.0, 0, 0)))
+        return self.frames[-1]
+
+
+def test_a_layout_the_view_already_shows_is_not_sent_again():
+    from studio.server.scene import StudioView
+
+    scene = _ViewScene()
+    view = StudioView(scene)  # type: ignore[arg-type]
+    frame = scene.frames[0]
+    obj = trimesh.creation.icosphere()
+    view.set_layout(_pose(5), obj, _pose(6))
+    sent, node = list(frame.sets), view.object_node
+    view.set_layout(_pose(5), obj, _pose(6))  # the same layout again (a drag re-sends it every rebuild)
+    assert frame.sets == sent and view.object_node is node and node.sets == []
+    view.set_layout(_pose(7), obj, _pose(6))  # the gripper moved
+    assert frame.sets.count("position") == sent.count("position") + 1
+    view.set_layout(_pose(7), None, None)  # no object
+    assert view.object_node is None

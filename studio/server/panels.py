@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from typing import Any
 
 import viser
 
 from studio.design import FIELD_SPECS, GROUPS, FieldSpec, GripperDesign
 
-#: Called with (field name, handle). Viser runs callbacks concurrently and unordered, so the callee
-#: must read `handle.value` itself, under its own lock: a value passed along could be stale.
+#: Called with (field name, handle) on viser's event loop: it must return at once (note the value,
+#: queue the work). It reads `handle.value` itself, under its own lock, as the latest value.
 FieldCallback = Callable[[str, Any], None]
 
 
@@ -47,7 +47,7 @@ def build_design_panels(gui: viser.GuiApi, design: GripperDesign, on_change: Fie
     Args:
         gui: the tab's GUI API (client-scoped, so tabs stay independent).
         design: the values to start from.
-        on_change: called with (field name, handle) on every change, from a viser thread.
+        on_change: called with (field name, handle) on every change, on viser's event loop.
         expand: groups whose folders start open.
 
     Returns:
@@ -66,8 +66,11 @@ def build_design_panels(gui: viser.GuiApi, design: GripperDesign, on_change: Fie
     return handles
 
 
-def _forward(name: str, handle: Any, on_change: FieldCallback) -> Callable[[Any], None]:
-    def cb(_event: Any) -> None:
+def _forward(name: str, handle: Any, on_change: FieldCallback) -> Callable[[Any], Awaitable[None]]:
+    """The input's callback, a coroutine: viser awaits it on its event loop instead of handing every
+    slider event to a pool thread, so `on_change` must only note the value and queue work."""
+
+    async def cb(_event: Any) -> None:
         on_change(name, handle)
 
     return cb

@@ -95,16 +95,24 @@ class MeshGroup:
             self.mesh_updates += 1
 
     def set_poses(self, poses_mm: Mapping[str, np.ndarray]) -> None:
-        """Pose the instances given; a node whose pose is the one it was last given is not touched."""
-        changed = [inst for inst, T in poses_mm.items() if inst in self.nodes
-                   and (inst not in self._pose_of or not np.array_equal(self._pose_of[inst], T))]
-        if not changed:
-            return
-        wxyz, pos = poses_to_viser(np.stack([poses_mm[inst] for inst in changed]))
-        for inst, q, p in zip(changed, wxyz, pos, strict=True):
-            node = self.nodes[inst]
-            node.wxyz = q
-            node.position = p
+        """Pose the instances given; a node whose pose is the one it was last given is not touched, and
+        one that only moved keeps its orientation (a length slider moves the links beyond it)."""
+        moved: list[str] = []
+        turned: list[str] = []
+        for inst, T in poses_mm.items():
+            last = self._pose_of.get(inst)
+            if inst not in self.nodes or (last is not None and np.array_equal(last, T)):
+                continue
+            (moved if last is not None and np.array_equal(last[:3, :3], T[:3, :3]) else turned).append(inst)
+        for inst in moved:
+            self.nodes[inst].position = np.asarray(poses_mm[inst], dtype=float)[:3, 3] * MM_TO_M
+        if turned:
+            wxyz, pos = poses_to_viser(np.stack([poses_mm[inst] for inst in turned]))
+            for inst, q, p in zip(turned, wxyz, pos, strict=True):
+                node = self.nodes[inst]
+                node.wxyz = q
+                node.position = p
+        for inst in moved + turned:
             self._pose_of[inst] = np.array(poses_mm[inst], dtype=float)
 
     def set_poses_wxyz(self, names: list[str], positions_mm: np.ndarray, wxyz: np.ndarray) -> None:
@@ -145,10 +153,20 @@ class StudioView:
         self._object_mesh_id: int | None = None
         self.design_visible = True
         self._grasp_nodes: list[Any] = []
+        self._layout_shown: tuple[bytes, int | None, bytes] | None = None  # what set_layout last showed
 
     def set_layout(self, world_T_gripper_mm: np.ndarray, object_mesh: trimesh.Trimesh | None,
                    world_T_object_mm: np.ndarray | None) -> None:
-        """Pose the gripper's root frame and show (or hide) the object where a trial would start."""
+        """Pose the gripper's root frame and show (or hide) the object where a trial would start.
+
+        A layout the view already shows is not sent again (a slider drag keeps the layout it started with).
+        """
+        shown = (np.asarray(world_T_gripper_mm, dtype=float).tobytes(),
+                 None if object_mesh is None or world_T_object_mm is None else id(object_mesh),
+                 b"" if world_T_object_mm is None else np.asarray(world_T_object_mm, dtype=float).tobytes())
+        if shown == self._layout_shown:
+            return
+        self._layout_shown = shown
         wxyz, pos = pose_to_viser(world_T_gripper_mm)
         self.gripper_frame.wxyz = wxyz
         self.gripper_frame.position = pos

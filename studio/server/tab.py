@@ -6,7 +6,9 @@ here. GUI and scene are client-scoped, so tabs never see each other's changes. T
 the edit/settle cycle live here; the other tabs are panels (simulate_panel, grasps_panel,
 optimise_panel, files_panel).
 
-A slider edit rebuilds at draft resolution at once (latest wins). Once the slider rests for
+A slider edit rebuilds at draft resolution at once (latest wins); while other tabs wait for a turn
+of the FairGate it rebuilds at the view-only "live" resolution instead (coarser circles, about 0.7
+of the CPU), so that on a busy server every tab's drag is shown sooner. Once the slider rests for
 `settle_s`, the settle builds the print-resolution parts one part per turn of the FairGate, then the
 layout and the readout in turns of their own; an edit that arrives meanwhile goes first and the
 settle starts over after it, so a settle holds up a drag by one step at most.
@@ -45,7 +47,7 @@ from studio.server.tab_config import (
 )
 from studio.server.upload import UploadGuard
 from studio.server.worker import SessionWorker
-from studio.session import Change, Session
+from studio.session import LIVE_RESOLUTION, Change, Session
 
 __all__ = ["INTERACTIVE_JOBS", "MAX_DESIGN_FILE_BYTES", "NO_OBJECT", "PLOT_TITLES", "SETTLE_S", "StudioTab",
            "TabConfig", "TabStats", "help_text"]
@@ -183,7 +185,8 @@ class StudioTab:
             self.player.show_design()
         if self.grasp_mode:
             self.show_layout()
-        self._rebuild("draft")
+        gate = self.config.gate
+        self._rebuild(LIVE_RESOLUTION if gate is not None and gate.contended() else "draft")
         if since is not None:
             self.stats.latencies.append((since, time.perf_counter()))
             del self.stats.latencies[:-500]
@@ -193,17 +196,18 @@ class StudioTab:
             return
         parts = self.session.parts(resolution)
         poses = self.session.preview_poses(self.preview.value)
-        layout = self.session.last_layout if resolution == "draft" else None
+        layout = self.session.last_layout if resolution != "print" else None
         layout = layout or self.session.layout()
         with self.client.atomic():
             self.view.gripper.set_meshes(parts, self.session.instances)
             self.view.gripper.set_poses(poses)
             self.view.set_layout(layout.world_T_gripper, layout.object_mesh, layout.world_T_object)
         self.client.flush()
-        if resolution == "draft":
-            self.stats.draft_rebuilds += 1
-        else:
+        if resolution == "print":
             self.stats.print_rebuilds += 1
+        else:
+            self.stats.drag_rebuilds += 1
+            self.stats.live_rebuilds += resolution == LIVE_RESOLUTION
 
     def _settle(self) -> None:
         if self.worker.is_busy("edit") or self._edit_waiting():

@@ -21,8 +21,8 @@ from studio.server.upload import UploadGuard
 from studio.server.worker import FairGate
 from studio.session import MAX_UPLOAD_BYTES, Change, DesignStore, Session
 
-#: While a slider moves, meshes rebuild at draft resolution; once no value arrived for this long,
-#: they rebuild at print resolution (viser 1.1.1 sliders have no release event).
+#: While a slider moves, meshes rebuild at draft (on a busy server, live) resolution; once no value
+#: arrived for this long, they rebuild at print resolution (viser 1.1.1 sliders have no release event).
 SETTLE_S = 0.3
 
 NoteColor = Literal["blue", "green", "red", "yellow", "gray"]
@@ -74,7 +74,9 @@ class TabConfig:
 class TabStats:
     """Counters the tests and the benchmark read (server-side, per tab)."""
 
-    draft_rebuilds: int = 0
+    #: Rebuilds while a slider moves (draft resolution, or "live" when other tabs waited), and after it rested.
+    drag_rebuilds: int = 0
+    live_rebuilds: int = 0
     print_rebuilds: int = 0
     edits_applied: int = 0
     edits_refused: int = 0

@@ -52,6 +52,11 @@ class FairGate:
                 self._served[owner] = time.monotonic()
                 self._cv.notify_all()
 
+    def contended(self) -> bool:
+        """Whether some tab is waiting for a turn now (the CPU is short: a drag then shows coarser meshes)."""
+        with self._cv:
+            return bool(self._waiting)
+
     def forget(self, owner: int) -> None:
         with self._cv:
             self._served.pop(owner, None)

@@ -7,6 +7,10 @@ print resolution <= 500 ms.
 `--threads` instead builds every part at draft in two fresh processes, one with manifold3d's
 default thread pool and one with `STUDIO_GEOMETRY_THREADS=1` (what pool workers get), and prints
 the median wall and CPU time of each part in both, and their ratios, in one run.
+
+`--live` builds each part at draft and at the view-only "live" resolution, alternating, every
+round a design no cache holds (a new proximal length, palm width and so on), and prints the
+median CPU time of each and their ratio.
 """
 
 from __future__ import annotations
@@ -68,10 +72,39 @@ def _threads(rounds: int) -> int:
     return 0
 
 
+def _live(rounds: int) -> int:
+    from cad.part import BUILDERS
+
+    base = GripperDesign()
+    cpu: dict[tuple[str, str], list[float]] = {}
+    for k in range(rounds):
+        # every field a part reads moves a little, so every build is a real one
+        design = base.replace(proximal_length_mm=50.0 + 0.01 * k, distal_length_mm=40.0 + 0.01 * k,
+                              knuckle_length_mm=30.0 + 0.01 * k, palm_width_mm=70.0 + 0.01 * k,
+                              spool_radius_mm=base.spool_radius_mm + 0.001 * k,
+                              link_thickness_mm=base.link_thickness_mm + 0.001 * k)
+        for name in PART_NAMES:
+            for res in ("draft", "live") if k % 2 else ("live", "draft"):
+                c0 = time.process_time()
+                BUILDERS[name](design, res)
+                cpu.setdefault((name, res), []).append(time.process_time() - c0)
+    print(f"part builds at draft and live resolution, {rounds} rounds alternated, median CPU ms")
+    print(f"  {'part':10s} {'draft':>8s} {'live':>8s}  live/draft")
+    total = {"draft": 0.0, "live": 0.0}
+    for name in PART_NAMES:
+        d, v = (_median_ms(cpu[(name, r)]) for r in ("draft", "live"))
+        total["draft"] += d
+        total["live"] += v
+        print(f"  {name:10s} {d:8.1f} {v:8.1f}  {v / d:9.2f}")
+    print(f"  {'all parts':10s} {total['draft']:8.1f} {total['live']:8.1f}  {total['live'] / total['draft']:9.2f}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=9)
     parser.add_argument("--threads", action="store_true", help="default thread pool against one thread")
+    parser.add_argument("--live", action="store_true", help="draft against the view-only live resolution")
     parser.add_argument("--child", type=int, default=0, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
@@ -79,6 +112,11 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.threads:
         return _threads(args.rounds)
+    if args.live:
+        from cad.primitive import one_geometry_thread
+
+        one_geometry_thread()  # as in a CAD worker process
+        return _live(args.rounds)
     design = GripperDesign()
     build_parts(design, "draft")  # import and first-call warm-up
     results: dict[str, list[float]] = {"draft": [], "print": [], **{f: [] for f, _, _ in ONE_SLIDER}}

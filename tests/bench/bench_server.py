@@ -40,6 +40,8 @@ from studio.server.app import StudioApp  # noqa: E402
 from studio.server.panels import panel_label
 
 NODE = "/gripper/finger_0_proximal"
+#: The jobs a tab runs once when it connects (its print-resolution meshes and the readout).
+STARTUP_JOBS = ("rebuild", "readout", "identify")
 SLIDER = panel_label(FIELD_SPECS["proximal_length_mm"])
 
 
@@ -186,20 +188,26 @@ def main() -> None:
                 for _ in range(args.others):
                     if not ready.acquire(timeout=120):
                         raise SystemExit("the other tabs did not connect")
-                # their first build (print resolution, readout) must be over: measure the steady drag
+                # their first build (print resolution, readout) must be over: measure the steady drag. A
+                # tab's first slider event can overtake its first build, so a rebuild is not enough
                 t_wait = time.perf_counter()
-                while sum(t.stats.draft_rebuilds > 0 for t in app.tabs.values()) < args.others:
+                while sum(t.stats.drag_rebuilds > 0 and not any(t.worker.is_busy(k) for k in STARTUP_JOBS)
+                          for t in app.tabs.values()) < args.others:
                     if time.perf_counter() - t_wait > 600:
                         raise SystemExit("the other tabs did not start rebuilding within 600 s")
                     time.sleep(0.1)
-            rebuilds_before = sum(t.stats.draft_rebuilds for t in app.tabs.values())
+            rebuilds_before = sum(t.stats.drag_rebuilds for t in app.tabs.values())
+            live_before = sum(t.stats.live_rebuilds for t in app.tabs.values())
             skip = others.pid if others is not None else None
             cpu_before = _tree_cpu_s(os.getpid(), skip)
+            own_before = time.process_time()
             t_start = time.perf_counter()
             rt, missed = _drag_open_loop(client, uuid, args.events, args.interval, tab)
-            rebuilds = sum(t.stats.draft_rebuilds for t in app.tabs.values()) - rebuilds_before
+            live = sum(t.stats.live_rebuilds for t in app.tabs.values()) - live_before  # before the total: <= it
+            rebuilds = sum(t.stats.drag_rebuilds for t in app.tabs.values()) - rebuilds_before
             rebuild_hz = rebuilds / (time.perf_counter() - t_start)
             cpu_per_rebuild_ms = 1e3 * (_tree_cpu_s(os.getpid(), skip) - cpu_before) / max(rebuilds, 1)
+            own_per_rebuild_ms = 1e3 * (time.process_time() - own_before) / max(rebuilds, 1)
             if others is not None:
                 others.terminate()
             tab.worker.wait_idle()
@@ -207,11 +215,13 @@ def main() -> None:
             rt = np.array(rt) * 1000
             if not len(server) or not len(rt):
                 raise SystemExit("no mesh update was seen: the studio did not rebuild")
-            print(f"slider events: {args.events}, every {args.interval * 1000:.0f} ms, draft resolution; "
+            print(f"slider events: {args.events}, every {args.interval * 1000:.0f} ms; "
                   f"{args.others} other tab(s) dragging at {args.hz:g} Hz; {app.config.gate.slots} parallel job(s); "
                   f"{args.cad_processes} CAD process(es); "
                   f"all tabs together rebuilt {rebuild_hz:.1f} times a second, "
-                  f"{cpu_per_rebuild_ms:.1f} ms of the server's CPU (its processes) per rebuild")
+                  f"{cpu_per_rebuild_ms:.1f} ms of the server's CPU (its processes) per rebuild, "
+                  f"{own_per_rebuild_ms:.1f} ms of it in the server's own process; "
+                  f"{live} of {rebuilds} rebuilds at live resolution")
             print(f"server-side event -> mesh update sent: p50 {np.percentile(server, 50):.1f} ms, "
                   f"p95 {np.percentile(server, 95):.1f} ms, max {server.max():.1f} ms (n={len(server)})")
             print(f"client-seen event sent -> first mesh showing it (or a later value): "
