@@ -162,3 +162,29 @@ def test_an_edit_during_a_settle_goes_first_and_the_settle_starts_over(app, clie
     assert tab.stats.settles_yielded == yielded + 1  # the first settle gave way after its one step
     assert tab.stats.settles == settles + 1  # and only the settle after the last edit ran to its end
     assert tab.stats.edits_applied == applied + 2
+
+
+def test_a_new_tab_builds_its_first_meshes_and_readout_one_turn_of_the_gate_per_step(tmp_path, monkeypatch):
+    """A tab that connects while others drag holds them up by one part at a time, not by all six print
+    parts and the readout in one turn."""
+    turns: list[int] = []
+    turn = FairGate.turn
+
+    def counted(self: FairGate, owner: int):
+        turns.append(owner)
+        return turn(self, owner)
+
+    monkeypatch.setattr(FairGate, "turn", counted)
+    clear_cache()  # every print part is a real build
+    app = StudioApp(port=0, designs_dir=tmp_path / "designs")
+    client = HeadlessClient(app.port, token=app.token)
+    try:
+        tab = app.wait_for_tabs(1)[0]
+        _until(lambda: tab.stats.settles >= 1)
+        tab.worker.wait_idle()
+        assert tab.stats.print_rebuilds == 1 and "PLA" in tab.readout.content
+        # six print parts (finger parts once), the layout, the meshes, the derived figures, the print checks
+        assert turns.count(id(tab.worker)) >= 10
+    finally:
+        client.close()
+        app.stop()

@@ -11,7 +11,8 @@ of the FairGate it rebuilds at the view-only "live" resolution instead (coarser 
 of the CPU), so that on a busy server every tab's drag is shown sooner. Once the slider rests for
 `settle_s`, the settle builds the print-resolution parts one part per turn of the FairGate, then the
 layout and the readout in turns of their own; an edit that arrives meanwhile goes first and the
-settle starts over after it, so a settle holds up a drag by one step at most.
+settle starts over after it, so a settle holds up a drag by one step at most. A new tab's first
+meshes and readout are such a settle too.
 """
 
 from __future__ import annotations
@@ -93,8 +94,10 @@ class StudioTab:
         #: Set once the browser tab's id (its autosave slot) is known and its design restored.
         self.identified = threading.Event()
         threading.Thread(target=self._identify, name=f"identify-{client.client_id}", daemon=True).start()
-        self.worker.submit("rebuild", lambda: self._rebuild("print"))
-        self.worker.submit("readout", self._update_readout)
+        # the first meshes and readout are a settle: one FairGate turn per step, so a tab that connects
+        # holds up the others' drags by one part at a time (all at once it held a turn for ~0.7 s)
+        self._steps = self._settle_steps()
+        self.worker.submit("settle", self._settle_next)
 
     # ------------------------------------------------------------ GUI
 

@@ -41,7 +41,7 @@ from studio.server.panels import panel_label
 
 NODE = "/gripper/finger_0_proximal"
 #: The jobs a tab runs once when it connects (its print-resolution meshes and the readout).
-STARTUP_JOBS = ("rebuild", "readout", "identify")
+STARTUP_JOBS = ("settle", "identify")
 SLIDER = panel_label(FIELD_SPECS["proximal_length_mm"])
 
 
