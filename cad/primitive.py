@@ -56,8 +56,8 @@ if os.environ.get(GEOMETRY_THREADS_ENV) == "1":
     one_geometry_thread()
 
 #: (target chord length [mm], min segments, max segments) of a full circle per resolution. "live"
-#: turns small holes into squares and halves the large arcs: its parts take about 0.7 of a draft
-#: part's CPU (`python tests/bench/bench_cad.py --live`).
+#: halves the segments of most circles and turns small holes into squares: its parts take about
+#: 0.7 of a draft part's CPU (`python tests/bench/bench_cad.py --live`).
 _SEGMENTS: dict[str, tuple[float, int, int]] = {"live": (6.0, 4, 16), "draft": (3.0, 8, 24),
                                                 "print": (0.35, 24, 160)}
 

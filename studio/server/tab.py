@@ -95,7 +95,7 @@ class StudioTab:
         self.identified = threading.Event()
         threading.Thread(target=self._identify, name=f"identify-{client.client_id}", daemon=True).start()
         # the first meshes and readout are a settle: one FairGate turn per step, so a tab that connects
-        # holds up the others' drags by one part at a time (all at once it held a turn for ~0.7 s)
+        # holds up the others' drags one step at a time, not for its six print parts and placement at once
         self._steps = self._settle_steps()
         self.worker.submit("settle", self._settle_next)
 

@@ -74,9 +74,10 @@ class TabConfig:
 class TabStats:
     """Counters the tests and the benchmark read (server-side, per tab)."""
 
-    #: Rebuilds while a slider moves (draft resolution, or "live" when other tabs waited), and after it rested.
+    #: Rebuilds while a slider moves (draft, or live while other tabs waited: `live_rebuilds` of them).
     drag_rebuilds: int = 0
     live_rebuilds: int = 0
+    #: Rebuilds at print resolution (a settle, a whole-design change).
     print_rebuilds: int = 0
     edits_applied: int = 0
     edits_refused: int = 0
