@@ -32,7 +32,7 @@ MAX_DESIGN_FILE_BYTES = 1024 * 1024
 PLOT_TITLES = ("Joint angles [deg]", "Tendon force [N]", "Contact force [N]", "Hall sensors [deg]")
 
 #: The short jobs that take turns in the FairGate (edits, previews and the rebuilds after them).
-INTERACTIVE_JOBS = ("edit", "settle", "preview", "rebuild", "readout", "history", "object", "grasp")
+INTERACTIVE_JOBS = ("edit", "settle", "preview", "history", "object", "grasp")
 
 
 def help_text() -> str:

@@ -137,9 +137,8 @@ class MjScene:
         joints = [f"finger_{i}_{link}_joint" for i in (0, 1) for link in _LINKS]
         self._q_adr = np.array([m.jnt_qposadr[jid(n)] for n in joints])
         self._v_adr = np.array([m.jnt_dofadr[jid(n)] for n in joints])
-        self._q_lo = np.array([m.jnt_range[jid(n)][0] for n in joints])  # the open stops
-        self._q_hi = np.array([m.jnt_range[jid(n)][1] for n in joints])
-        self._q_lo_list, self._q_hi_list = self._q_lo.tolist(), self._q_hi.tolist()
+        self._q_lo = [float(m.jnt_range[jid(n)][0]) for n in joints]  # the open stops
+        self._q_hi = [float(m.jnt_range[jid(n)][1]) for n in joints]
         spools = [jid(f"finger_{i}_spool_joint") for i in (0, 1)]
         self._spool_q = np.array([m.jnt_qposadr[j] for j in spools])
         self._spool_v = np.array([m.jnt_dofadr[j] for j in spools])
@@ -168,19 +167,19 @@ class MjScene:
         self.gripper_body_mask = np.zeros(m.nbody, dtype=bool)
         self.gripper_body_mask[self.gripper_body_ids] = True
         # [object geom, phalanx geom] -> the phalanx's role, −1 for every other pair
-        self._geom_object_role = np.full((m.ngeom, m.ngeom), -1, dtype=int)
+        geom_object_role = np.full((m.ngeom, m.ngeom), -1, dtype=int)
         on_object = self._geom_body == self._object_body
         roles = self._role[self._geom_body]
-        self._geom_object_role[np.ix_(on_object, roles >= 0)] = roles[roles >= 0][None, :]
+        geom_object_role[np.ix_(on_object, roles >= 0)] = roles[roles >= 0][None, :]
         # the same, symmetric and flat (index g1·ngeom + g2), for the roles not touched yet
-        self._pair_link = np.maximum(self._geom_object_role, self._geom_object_role.T).ravel()
-        self._untouched_list: list[int] = self._pair_link.tolist()
+        pair_link = np.maximum(geom_object_role, geom_object_role.T).ravel()
+        self._untouched_list: list[int] = pair_link.tolist()
         self._ngeom = int(m.ngeom)
         self._no_point = np.full((2, 2, 3), np.nan)
         palm_geom = self._is_palm[self._geom_body]
         pair_palm = np.outer(on_object, palm_geom)
         on_palm = (pair_palm | pair_palm.T).ravel()  # object against palm or knuckle
-        self._pair_code_list: list[int] = np.where(self._pair_link >= 0, self._pair_link,
+        self._pair_code_list: list[int] = np.where(pair_link >= 0, pair_link,
                                                    np.where(on_palm, PALM_CODE, -1)).tolist()
         self._gripper_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] not in (0, self._object_body)
                                and m.geom_contype[g] and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
@@ -396,7 +395,7 @@ class MjScene:
         # a sum is NaN or infinite if any term is (it could also overflow, which only a blown-up state reaches)
         if not math.isfinite(float(d.qvel.sum()) + float(pos.sum())):
             raise SimulationDivergedError(f"diverged at t = {self.t:.3f} s: a MuJoCo state is not finite")
-        viol = [max(lo - x, x - hi) for x, lo, hi in zip(q.tolist(), self._q_lo_list, self._q_hi_list, strict=True)]
+        viol = [max(lo - x, x - hi) for x, lo, hi in zip(q.tolist(), self._q_lo, self._q_hi, strict=True)]
         worst = max(viol)
         if worst > self.max_limit_violation_rad:
             self.max_limit_violation_rad = worst
