@@ -1,11 +1,14 @@
 """Benchmark: wall time and real-time factor of a 2 s close+lift trial in pybullet and in MuJoCo.
 
 Run: `python tests/bench/bench_sim.py [--rounds N] [--object NAME] [--time-step-ms DT]
-[--solver-iterations N] [--mujoco-time-step-ms DT] [--engine both|pybullet|mujoco]`. Not collected
-by pytest. The trial is the library's empty PET bottle lying on the table, default design, movable
+[--solver-iterations N] [--mujoco-time-step-ms DT] [--engine both|pybullet|mujoco] [--floors]`. Not
+collected by pytest. The trial is the library's empty PET bottle lying on the table, default design, movable
 pulley: closing to stall, then lift, truncated at 2 s of simulated time. Each engine runs at its
 own recipe; rounds alternate between the engines so that machine load hits both alike. Prints
-the median and range over rounds, the time per physics step, the setup cost, and the ratio.
+the median and range over rounds, the time per physics step, the setup cost, and the ratio; for
+MuJoCo, where the time went by MuJoCo's own timers. `--floors` adds two floors of MuJoCo's cost:
+the same scene stepped for the same time in one C call (the motor on, the mount still), with its
+contacts and without them.
 """
 
 from __future__ import annotations
@@ -85,6 +88,55 @@ def _report(name: str, seconds: float, rounds: list[tuple[float, float, float, i
     return med
 
 
+#: MuJoCo's own timers of a step, as printed: (label, mjtTimer names summed)
+_MJ_PIECES = (("collision", ("POS_COLLISION",)), ("constraint solve", ("CONSTRAINT",)))
+
+
+def mujoco_floor(design: GripperDesign, obj: object, sim_seconds: float, time_step_s: float,
+                 contacts: bool) -> tuple[float, float, float, int]:
+    """The same scene stepped in one `mj_step(nstep=...)` call with the motor on and the mount still:
+    MuJoCo's C code alone, no Python between steps. `contacts=False` switches its contacts off
+    (`mjDSBL_CONTACT`: no collision, no contact solve; the object falls through the table)."""
+    import mujoco
+
+    from studio.sim.mujoco_scene import MjScene
+
+    t0 = time.perf_counter()
+    scene = MjScene(design, obj, seed=0, time_step_s=time_step_s)
+    flags = int(scene.model.opt.disableflags)  # the compiled model is shared with the other rounds
+    if not contacts:
+        scene.model.opt.disableflags = flags | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    scene.set_motor(1.0)
+    n = int(round(sim_seconds / scene.dt))
+    try:
+        t1 = time.perf_counter()
+        c1 = time.process_time()
+        mujoco.mj_step(scene.model, scene.data, nstep=n)
+        return t1 - t0, time.perf_counter() - t1, time.process_time() - c1, n
+    finally:
+        scene.model.opt.disableflags = flags
+
+
+def _mujoco_pieces(scenes: list[object], walls: list[float]) -> None:
+    """Print where a MuJoCo trial's wall time went: MuJoCo's step by its own timers, and the Python around it."""
+    import mujoco
+
+    def per_step_us(scene: object, names: tuple[str, ...]) -> float:
+        timer = scene.data.timer  # type: ignore[attr-defined]
+        total = sum(timer[int(getattr(mujoco.mjtTimer, f"mjTIMER_{n}"))].duration for n in names)
+        return total / max(timer[int(mujoco.mjtTimer.mjTIMER_STEP)].number, 1) * 1e6
+
+    steps = [s.data.timer[int(mujoco.mjtTimer.mjTIMER_STEP)] for s in scenes]  # type: ignore[attr-defined]
+    step_ms = statistics.median(t.duration for t in steps) * 1e3
+    python_ms = statistics.median(w - t.duration for w, t in zip(walls, steps, strict=True)) * 1e3
+    parts = [(label, statistics.median(per_step_us(s, names) for s in scenes)) for label, names in _MJ_PIECES]
+    step_us = statistics.median(t.duration / max(t.number, 1) for t in steps) * 1e6
+    rest = step_us - sum(us for _, us in parts)
+    print(f"    of it MuJoCo's mj_step {step_ms:.1f} ms ({step_us:.0f} us a step: "
+          + ", ".join(f"{label} {us:.0f}" for label, us in parts)
+          + f", the rest {rest:.0f}) and the Python between steps {python_ms:.1f} ms (medians)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--rounds", type=int, default=5)
@@ -96,15 +148,23 @@ def main() -> None:
     ap.add_argument("--mujoco-time-step-ms", type=float, default=DEFAULT_RECIPE.timestep_s * 1e3,
                     help="MuJoCo's step (its recipe: see docs/mujoco.md)")
     ap.add_argument("--engine", choices=("both", "pybullet", "mujoco"), default="both")
+    ap.add_argument("--floors", action="store_true",
+                    help="also time MuJoCo's scene stepped in one C call, with and without its contacts")
     args = ap.parse_args()
     dt = args.time_step_ms * 1e-3
     dt_mj = args.mujoco_time_step_ms * 1e-3
     design, obj = GripperDesign(), get_object(args.object)
     engines = ("pybullet", "mujoco") if args.engine == "both" else (args.engine,)
+    scenes: list[object] = []
     runs = {"pybullet": lambda sec: one_round(design, obj, sec, args.solver_iterations, dt),
-            "mujoco": lambda sec: one_mujoco_round(design, obj, sec, dt_mj)}
+            "mujoco": lambda sec: one_mujoco_round(design, obj, sec, dt_mj, scenes),
+            "mujoco floor, one C call": lambda sec: mujoco_floor(design, obj, sec, dt_mj, True),
+            "mujoco floor, one C call, contacts off": lambda sec: mujoco_floor(design, obj, sec, dt_mj, False)}
+    if args.floors and "mujoco" in engines:
+        engines = (*engines, "mujoco floor, one C call", "mujoco floor, one C call, contacts off")
     for e in engines:
         runs[e](0.2)  # warm caches: URDF / MJCF files, object hulls
+    scenes.clear()
     rounds: dict[str, list[tuple[float, float, float, int]]] = {e: [] for e in engines}
     for _ in range(args.rounds):
         for e in engines:
@@ -113,8 +173,12 @@ def main() -> None:
           f"{os.getloadavg()[0]:.1f}); pybullet dt {dt * 1e3:g} ms, {args.solver_iterations} solver iterations; "
           f"MuJoCo dt {dt_mj * 1e3:g} ms, {DEFAULT_RECIPE.solver}, {DEFAULT_RECIPE.cone} cone, impratio "
           f"{DEFAULT_RECIPE.impratio:g}, noslip {DEFAULT_RECIPE.noslip_iterations}")
-    med = {e: _report(e, args.seconds, rounds[e]) for e in engines}
-    if len(engines) == 2:
+    med = {}
+    for e in engines:
+        med[e] = _report(e, args.seconds, rounds[e])
+        if e == "mujoco":
+            _mujoco_pieces(scenes, [r[1] for r in rounds[e]])
+    if "pybullet" in med and "mujoco" in med:
         print(f"  MuJoCo is {med['pybullet'] / med['mujoco']:.1f}x faster than pybullet (median wall ratio)")
 
 
