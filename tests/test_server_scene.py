@@ -107,5 +107,8 @@ def test_a_layout_the_view_already_shows_is_not_sent_again():
     assert frame.sets == sent and view.object_node is node and node.sets == []
     view.set_layout(_pose(7), obj, _pose(6))  # the gripper moved
     assert frame.sets.count("position") == sent.count("position") + 1
+    other = trimesh.creation.box((1, 1, 1))  # another object where the first one stood
+    view.set_layout(_pose(7), other, _pose(6))
+    assert view.object_node is not node and view.object_node is not None
     view.set_layout(_pose(7), None, None)  # no object
     assert view.object_node is None

@@ -150,10 +150,10 @@ class StudioView:
         self.gripper = MeshGroup(scene, "/gripper")
         self.replay = MeshGroup(scene, "/replay")
         self.object_node: viser.MeshHandle | None = None
-        self._object_mesh_id: int | None = None
+        self._object_mesh: trimesh.Trimesh | None = None  # the mesh object_node shows (held: no id reuse)
         self.design_visible = True
         self._grasp_nodes: list[Any] = []
-        self._layout_shown: tuple[bytes, int | None, bytes] | None = None  # what set_layout last showed
+        self._poses_shown: tuple[bytes, bytes] | None = None  # the poses set_layout last showed
 
     def set_layout(self, world_T_gripper_mm: np.ndarray, object_mesh: trimesh.Trimesh | None,
                    world_T_object_mm: np.ndarray | None) -> None:
@@ -161,29 +161,30 @@ class StudioView:
 
         A layout the view already shows is not sent again (a slider drag keeps the layout it started with).
         """
-        shown = (np.asarray(world_T_gripper_mm, dtype=float).tobytes(),
-                 None if object_mesh is None or world_T_object_mm is None else id(object_mesh),
+        if object_mesh is None or world_T_object_mm is None:
+            object_mesh, world_T_object_mm = None, None
+        poses = (np.asarray(world_T_gripper_mm, dtype=float).tobytes(),
                  b"" if world_T_object_mm is None else np.asarray(world_T_object_mm, dtype=float).tobytes())
-        if shown == self._layout_shown:
+        if poses == self._poses_shown and object_mesh is self._object_mesh:
             return
-        self._layout_shown = shown
+        self._poses_shown = poses
         wxyz, pos = pose_to_viser(world_T_gripper_mm)
         self.gripper_frame.wxyz = wxyz
         self.gripper_frame.position = pos
         if object_mesh is None or world_T_object_mm is None:
             if self.object_node is not None:
                 self.object_node.remove()
-                self.object_node, self._object_mesh_id = None, None
+                self.object_node, self._object_mesh = None, None
             return
         wxyz, pos = pose_to_viser(world_T_object_mm)
-        if self._object_mesh_id != id(object_mesh) or self.object_node is None:
+        if self._object_mesh is not object_mesh or self.object_node is None:
             if self.object_node is not None:
                 self.object_node.remove()
             self.object_node = self.scene.add_mesh_simple(
                 "/object", np.asarray(object_mesh.vertices, dtype=np.float32) * np.float32(MM_TO_M),
                 np.asarray(object_mesh.faces, dtype=np.uint32), color=OBJECT_COLOR, flat_shading=False,
                 opacity=0.85, wxyz=wxyz, position=pos)
-            self._object_mesh_id = id(object_mesh)
+            self._object_mesh = object_mesh
         else:
             self.object_node.wxyz = wxyz
             self.object_node.position = pos

@@ -14,7 +14,7 @@ progress and cancel callbacks.
 
 from __future__ import annotations
 
-from studio.session.artefacts import LIVE_RESOLUTION as LIVE_RESOLUTION
+from cad.primitive import LIVE_RESOLUTION as LIVE_RESOLUTION
 from studio.session.artefacts import ArtefactsPart
 from studio.session.artefacts import printability_of as printability_of
 from studio.session.grasps import GraspsPart

@@ -12,7 +12,7 @@ from cad.assembly import INSTANCES, assemble, check_collisions
 from cad.check import PART_COUNTS, check_parts, total_printed_mass_g
 from cad.export import export_3mf_download, export_stl_bytes, export_urdf_files, export_zip_bytes, plate_layouts
 from cad.part import PART_NAMES, Part, build_part, build_parts, parts_to_build
-from cad.primitive import LIVE_RESOLUTION
+from cad.primitive import check_resolution
 from studio.derived import derive
 from studio.design import GripperDesign, design_to_text
 from studio.errors import StudioError
@@ -38,8 +38,7 @@ class ArtefactsPart(SessionState):
         cad caches each part by the design fields it reads, so a one-slider change rebuilds only
         the parts that field touches and an unchanged part comes back as the same object.
         """
-        if resolution not in ("draft", "print", LIVE_RESOLUTION):
-            raise StudioError(f"resolution {resolution!r} is not known; allowed: draft, print, {LIVE_RESOLUTION}")
+        check_resolution(resolution)  # cad's list of resolutions, named in its error
         if self.cad_pool is not None:
             return self.cad_pool.build_parts(self._design, resolution)
         return build_parts(self._design, resolution)

@@ -88,8 +88,8 @@ def _report(name: str, seconds: float, rounds: list[tuple[float, float, float, i
     return med
 
 
-#: MuJoCo's own timers of a step, as printed: (label, mjtTimer names summed)
-_MJ_PIECES = (("collision", ("POS_COLLISION",)), ("constraint solve", ("CONSTRAINT",)))
+#: MuJoCo's own timers of a step, as printed: (label, mjtTimer name)
+_MJ_PIECES = (("collision", "POS_COLLISION"), ("constraint solve", "CONSTRAINT"))
 
 
 def mujoco_floor(design: GripperDesign, obj: object, sim_seconds: float, time_step_s: float,
@@ -121,15 +121,15 @@ def _mujoco_pieces(scenes: list[object], walls: list[float]) -> None:
     """Print where a MuJoCo trial's wall time went: MuJoCo's step by its own timers, and the Python around it."""
     import mujoco
 
-    def per_step_us(scene: object, names: tuple[str, ...]) -> float:
+    def per_step_us(scene: object, name: str) -> float:
         timer = scene.data.timer  # type: ignore[attr-defined]
-        total = sum(timer[int(getattr(mujoco.mjtTimer, f"mjTIMER_{n}"))].duration for n in names)
-        return total / max(timer[int(mujoco.mjtTimer.mjTIMER_STEP)].number, 1) * 1e6
+        piece = timer[int(getattr(mujoco.mjtTimer, f"mjTIMER_{name}"))].duration
+        return piece / max(timer[int(mujoco.mjtTimer.mjTIMER_STEP)].number, 1) * 1e6
 
     steps = [s.data.timer[int(mujoco.mjtTimer.mjTIMER_STEP)] for s in scenes]  # type: ignore[attr-defined]
     step_ms = statistics.median(t.duration for t in steps) * 1e3
     python_ms = statistics.median(w - t.duration for w, t in zip(walls, steps, strict=True)) * 1e3
-    parts = [(label, statistics.median(per_step_us(s, names) for s in scenes)) for label, names in _MJ_PIECES]
+    parts = [(label, statistics.median(per_step_us(s, name) for s in scenes)) for label, name in _MJ_PIECES]
     step_us = statistics.median(t.duration / max(t.number, 1) for t in steps) * 1e6
     rest = step_us - sum(us for _, us in parts)
     print(f"    of it MuJoCo's mj_step {step_ms:.1f} ms ({step_us:.0f} us a step: "
